@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# Set up a virtual environment in .venv (if needed), install the project with its
+# test and dev extras, then run the linters and the test suite.
+#   bash scripts/test.sh            # default run: lint + fast tests
+#   bash scripts/test.sh -m slow    # extra pytest arguments are passed through
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PYTHON:-python3}
+if [ ! -x .venv/bin/python ]; then
+  "$PY" -m venv .venv
+fi
+.venv/bin/python -m pip install -q --upgrade pip
+.venv/bin/python -m pip install -q -e '.[dev]'
+.venv/bin/ruff check .
+.venv/bin/ruff format --check .
+export MUJOCO_GL=${MUJOCO_GL:-egl}
+if [ "$#" -eq 0 ]; then
+  set -- -m "not slow"
+fi
+.venv/bin/python -m pytest "$@"
