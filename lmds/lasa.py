@@ -228,7 +228,7 @@ class LasaMotion:
 
     @property
     def extent(self) -> float:
-        """Motion extent L: norm of the bounding-box size (``ptp``) of all 7000 normalised points."""
+        """Motion extent L: norm of ``ptp`` over all 7000 normalised points (box diagonal)."""
         return float(np.linalg.norm(np.ptp(self.positions.reshape(-1, 2), axis=0)))
 
     @property
@@ -239,7 +239,7 @@ class LasaMotion:
         velocity array of demo ``i``, hashed as its raw bytes.
         """
         h = hashlib.sha256()
-        for x, u in zip(self.positions, self.velocities):
+        for x, u in zip(self.positions, self.velocities, strict=True):
             h.update(np.ascontiguousarray(x, dtype=np.float64).tobytes())
             h.update(np.ascontiguousarray(u, dtype=np.float64).tobytes())
         return h.hexdigest()
@@ -289,7 +289,7 @@ def _normalise(x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return x, u
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _load_cached(name: str) -> LasaMotion:
     path = data_dir() / f"{name}.mat"
     if not path.is_file():
@@ -306,7 +306,7 @@ def _load_cached(name: str) -> LasaMotion:
         raise LasaDataError(f"unexpected layout of LASA data file {path}: {err}") from err
     if len(records) != N_DEMOS or any(
         p.shape != (2, N_SAMPLES) or v.shape != (2, N_SAMPLES) or tt.shape != (1, N_SAMPLES)
-        for p, v, tt in zip(pos, vel, t)
+        for p, v, tt in zip(pos, vel, t, strict=True)
     ):
         raise LasaDataError(
             f"unexpected shapes in LASA data file {path}: expected {N_DEMOS} demos with "
@@ -315,7 +315,7 @@ def _load_cached(name: str) -> LasaMotion:
     raw_x = np.stack([p.T for p in pos])
     raw_u = np.stack([v.T for v in vel])
     times = np.stack([tt[0] for tt in t])
-    normed = [_normalise(x, u) for x, u in zip(raw_x, raw_u)]
+    normed = [_normalise(x, u) for x, u in zip(raw_x, raw_u, strict=True)]
     return LasaMotion(
         name=name,
         raw_positions=_readonly(np.ascontiguousarray(raw_x)),
@@ -479,7 +479,7 @@ def _offset(anchor: np.ndarray, extent: float, angle: float, fraction: float) ->
     return anchor + extent * fraction * np.array([np.cos(angle), np.sin(angle)])
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _protocol_starts_cached(name: str) -> ProtocolStarts:
     motion = load(name)
     x = motion.positions
@@ -492,7 +492,7 @@ def _protocol_starts_cached(name: str) -> ProtocolStarts:
     for _ in range(_N_ANCHORS):
         anchor_demo.append(int(rng.integers(N_DEMOS)))
         anchor_sample.append(int(rng.integers(*_ANCHOR_SAMPLE_RANGE)))
-    anchors = np.array([x[d, s] for d, s in zip(anchor_demo, anchor_sample)])
+    anchors = np.array([x[d, s] for d, s in zip(anchor_demo, anchor_sample, strict=True)])
 
     pos: list[np.ndarray] = []
     ids: list[str] = []
