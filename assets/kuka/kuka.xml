@@ -121,6 +121,7 @@
     <exclude body1="link4" body2="link5"/>
     <exclude body1="link5" body2="link6"/>
     <exclude body1="link6" body2="link7"/>
+    <exclude body1="link5" body2="link7"/>
   </contact>
 
   <actuator>
