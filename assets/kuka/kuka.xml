@@ -63,45 +63,45 @@
     <body name="link0" childclass="kuka">
       <inertial pos="0 0 0.07875" mass="5" diaginertia="0.02284 0.02284 0.025"/>
       <geom class="visual_dark" size="0.1 0.07875" pos="0 0 0.07875"/>
-      <geom class="collision" type="cylinder" size="0.1 0.07" pos="0 0 0.07"/>
+      <geom name="link0_collision" class="collision" type="cylinder" size="0.1 0.07" pos="0 0 0.07"/>
       <body name="link1" pos="0 0 0.1575">
         <inertial pos="0 0 0.10125" mass="4" diaginertia="0.01857 0.01857 0.0098"/>
         <joint name="joint1" class="joint1"/>
         <geom class="visual" size="0.07 0.07" pos="0 0 0.07"/>
         <geom class="visual_dark" size="0.07 0.07" pos="0 0 0.2025" quat="1 1 0 0"/>
-        <geom class="collision" size="0.07" fromto="0 0 0.04 0 0 0.15"/>
+        <geom name="link1_collision" class="collision" size="0.07" fromto="0 0 0.04 0 0 0.15"/>
         <body name="link2" pos="0 0 0.2025">
           <inertial pos="0 0 0.10225" mass="4" diaginertia="0.01884 0.01884 0.0098"/>
           <joint name="joint2" class="joint2"/>
           <geom class="visual" size="0.07 0.07" pos="0 0 0.13"/>
-          <geom class="collision" size="0.07" fromto="0 0 0 0 0 0.16"/>
+          <geom name="link2_collision" class="collision" size="0.07" fromto="0 0 0 0 0 0.16"/>
           <body name="link3" pos="0 0 0.2045">
             <inertial pos="0 0 0.10775" mass="3" diaginertia="0.01478 0.01478 0.006338"/>
             <joint name="joint3" class="joint3"/>
             <geom class="visual" size="0.065 0.07" pos="0 0 0.07"/>
             <geom class="visual_dark" size="0.065 0.065" pos="0 0 0.2155" quat="1 1 0 0"/>
-            <geom class="collision" size="0.065" fromto="0 0 0.04 0 0 0.17"/>
+            <geom name="link3_collision" class="collision" size="0.065" fromto="0 0 0.04 0 0 0.17"/>
             <body name="link4" pos="0 0 0.2155">
               <inertial pos="0 0 0.09225" mass="2.7" diaginertia="0.01051 0.01051 0.005704"/>
               <joint name="joint4" class="joint4"/>
               <geom class="visual" size="0.065 0.06" pos="0 0 0.12"/>
-              <geom class="collision" size="0.065" fromto="0 0 0 0 0 0.14"/>
+              <geom name="link4_collision" class="collision" size="0.065" fromto="0 0 0 0 0 0.14"/>
               <body name="link5" pos="0 0 0.1845">
                 <inertial pos="0 0 0.10775" mass="1.7" diaginertia="0.007865 0.007865 0.002571"/>
                 <joint name="joint5" class="joint5"/>
                 <geom class="visual" size="0.055 0.07" pos="0 0 0.07"/>
                 <geom class="visual_dark" size="0.055 0.06" pos="0 0 0.2155" quat="1 1 0 0"/>
-                <geom class="collision" size="0.055" fromto="0 0 0.04 0 0 0.17"/>
+                <geom name="link5_collision" class="collision" size="0.055" fromto="0 0 0.04 0 0 0.17"/>
                 <body name="link6" pos="0 0 0.2155">
                   <inertial pos="0 0 0.0405" mass="1.8" diaginertia="0.002345 0.002345 0.002723"/>
                   <joint name="joint6" class="joint6"/>
                   <geom class="visual" size="0.05 0.03" pos="0 0 0.05"/>
-                  <geom class="collision" size="0.055" fromto="0 0 0 0 0 0.04"/>
+                  <geom name="link6_collision" class="collision" size="0.055" fromto="0 0 0 0 0 0.04"/>
                   <body name="link7" pos="0 0 0.081">
                     <inertial pos="0 0 0.0225" mass="0.3" diaginertia="0.0002025 0.0002025 0.0003037"/>
                     <joint name="joint7" class="joint7"/>
                     <geom class="visual_dark" size="0.045 0.0225" pos="0 0 0.0225"/>
-                    <geom class="collision" type="cylinder" size="0.045 0.02" pos="0 0 0.025"/>
+                    <geom name="link7_collision" class="collision" type="cylinder" size="0.045 0.02" pos="0 0 0.025"/>
                     <site name="attachment_site" pos="0 0 0.045"/>
                   </body>
                 </body>

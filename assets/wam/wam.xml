@@ -64,47 +64,47 @@
     <body name="link0" childclass="wam">
       <inertial pos="0 0 0.1" mass="20" diaginertia="0.1602 0.1602 0.144"/>
       <geom class="visual_dark" size="0.12 0.1" pos="0 0 0.1"/>
-      <geom class="collision" type="cylinder" size="0.12 0.1" pos="0 0 0.1"/>
+      <geom name="link0_collision" class="collision" type="cylinder" size="0.12 0.1" pos="0 0 0.1"/>
       <!-- DH frame 0: the shoulder. -->
       <body name="link1" pos="0 0 0.35">
         <inertial pos="0 0 -0.08" mass="10.77" diaginertia="0.06283 0.06283 0.05385"/>
         <joint name="joint1" class="joint1"/>
         <geom class="visual" size="0.1 0.07" pos="0 0 -0.08"/>
-        <geom class="collision" type="cylinder" size="0.1 0.065" pos="0 0 -0.08"/>
+        <geom name="link1_collision" class="collision" type="cylinder" size="0.1 0.065" pos="0 0 -0.08"/>
         <body name="link2" quat="1 -1 0 0">
           <inertial pos="0 0 0" mass="3.87" diaginertia="0.01909 0.01909 0.01238"/>
           <joint name="joint2" class="joint2"/>
           <geom class="visual_dark" size="0.08 0.09"/>
-          <geom class="collision" type="cylinder" size="0.08 0.09"/>
+          <geom name="link2_collision" class="collision" type="cylinder" size="0.08 0.09"/>
           <body name="link3" quat="1 1 0 0">
             <inertial pos="0 0 0.3" mass="1.8" diaginertia="0.0465 0.0465 0.00225"/>
             <joint name="joint3" class="joint3"/>
             <geom class="visual" size="0.05 0.2" pos="0 0 0.3"/>
             <geom class="visual" type="box" size="0.035 0.04 0.04" pos="0.03 0 0.52"/>
-            <geom class="collision" size="0.05" fromto="0 0 0.13 0 0 0.45"/>
+            <geom name="link3_collision" class="collision" size="0.05" fromto="0 0 0.13 0 0 0.45"/>
             <body name="link4" pos="0.045 0 0.55" quat="1 -1 0 0">
               <inertial pos="-0.045 -0.12 0" mass="2.4" diaginertia="0.01921 0.00243 0.01921"/>
               <joint name="joint4" class="joint4"/>
               <geom class="visual_dark" size="0.055 0.05"/>
               <geom class="visual" size="0.045" fromto="-0.045 -0.04 0 -0.045 -0.2 0"/>
-              <geom class="collision" type="cylinder" size="0.055 0.05"/>
-              <geom class="collision" size="0.045" fromto="-0.045 -0.07 0 -0.045 -0.19 0"/>
+              <geom name="link4_collision" class="collision" type="cylinder" size="0.055 0.05"/>
+              <geom name="link4_collision2" class="collision" size="0.045" fromto="-0.045 -0.07 0 -0.045 -0.19 0"/>
               <body name="link5" pos="-0.045 0 0" quat="1 1 0 0">
                 <inertial pos="0 0 0.25" mass="0.124" diaginertia="0.0001529 0.0001529 9.92e-05"/>
                 <joint name="joint5" class="joint5"/>
                 <geom class="visual" size="0.04 0.04" pos="0 0 0.24"/>
-                <geom class="collision" size="0.04" fromto="0 0 0.21 0 0 0.25"/>
+                <geom name="link5_collision" class="collision" size="0.04" fromto="0 0 0.21 0 0 0.25"/>
                 <!-- DH frame 5: the wrist (J6 and J7 meet). -->
                 <body name="link6" pos="0 0 0.3" quat="1 -1 0 0">
                   <inertial pos="0 0 0" mass="0.418" diaginertia="0.000418 0.000418 0.000418"/>
                   <joint name="joint6" class="joint6"/>
                   <geom class="visual_dark" type="sphere" size="0.05"/>
-                  <geom class="collision" type="sphere" size="0.05"/>
+                  <geom name="link6_collision" class="collision" type="sphere" size="0.05"/>
                   <body name="link7" quat="1 1 0 0">
                     <inertial pos="0 0 0.045" mass="0.0686" diaginertia="3.258e-05 3.258e-05 5.488e-05"/>
                     <joint name="joint7" class="joint7"/>
                     <geom class="visual" size="0.04 0.012" pos="0 0 0.048"/>
-                    <geom class="collision" type="cylinder" size="0.04 0.012" pos="0 0 0.048"/>
+                    <geom name="link7_collision" class="collision" type="cylinder" size="0.04 0.012" pos="0 0 0.048"/>
                     <site name="attachment_site" pos="0 0 0.06"/>
                   </body>
                 </body>
