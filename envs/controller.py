@@ -1,0 +1,983 @@
+"""Cartesian-velocity controller: mink differential IK turned into joint commands.
+
+An LMDS policy outputs an end-effector velocity; :class:`CartesianVelocityController`
+turns it into joint commands for a 7-DoF arm simulated in MuJoCo, one control step
+at a time.
+
+Per control step (``ControllerConfig.control_dt``, 2 ms by default):
+
+1. The desired end-effector pose is integrated from the command
+   (``p_ref += v * dt``, ``R_ref = exp(omega * dt) R_ref``), so that position drift
+   does not accumulate. The reference may run at most ``max_lead`` [m] /
+   ``max_lead_angle`` [rad] ahead of the actual end effector; beyond that it is
+   clamped (the command saturates gracefully and the step reports it).
+2. mink differential IK moves an IK reference configuration ``q_ref`` towards the
+   desired pose: a :class:`mink.FrameTask` on the end-effector site, a small
+   :class:`mink.PostureTask` towards ``home``, :class:`mink.ConfigurationLimit`,
+   :class:`mink.VelocityLimit` and, when obstacle geoms are given,
+   :class:`mink.CollisionAvoidanceLimit`; the QP is solved with DAQP.
+3. The joint command follows ``q_ref`` and its velocity ``qd_ref``:
+
+   - ``"position"``: MuJoCo position actuators. Their force is
+     ``kp (ctrl - q) - kv qd``: the damping acts on the absolute joint velocity, so
+     a moving target lags by ``kv / kp`` seconds. The controller therefore sends
+     ``ctrl = q_ref + (kv qd_ref + b(q, qd)) / kp`` which makes the actuator force
+     ``kp (q_ref - q) + kv (qd_ref - qd) + b``: a PD servo on the tracking error with
+     velocity feed-forward and compensation of the bias forces ``b`` (gravity and
+     Coriolis).
+   - ``"torque"``: the actuators are turned into motors at construction time and
+     the controller applies a joint impedance on ``q_ref`` / ``qd_ref`` plus
+     inverse dynamics from pinocchio (``rnea(q, qd, qdd_ref)``: gravity, Coriolis
+     and the reference acceleration), recomputed at every physics step.
+
+4. MuJoCo advances ``control_dt`` (one or more physics steps) and the step returns a
+   :class:`ControlStatus`: commanded and achieved end-effector velocity, tracking
+   errors, saturation flags and the IK solve time.
+
+The controller works on any ``mujoco.MjModel`` holding the arm; names are passed in
+(prefixed ones, such as ``arm/joint1`` from ``dm_control.mjcf`` composition, work).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from ctypes import c_int
+from dataclasses import dataclass, fields
+from typing import Any, Literal, NamedTuple
+
+import daqp
+import mink
+import mujoco
+import numpy as np
+import numpy.typing as npt
+
+from envs.exceptions import ConfigError, InvalidCommandError, UnknownNameError
+
+__all__ = [
+    "MODES",
+    "CartesianVelocityController",
+    "ControlStatus",
+    "ControllerConfig",
+]
+
+MODES = ("position", "torque")
+"""The command modes a controller supports."""
+
+_IK_BACKENDS = ("box", "mink")
+_NO_BOUND = 1e30  # DAQP's "no bound".
+
+
+def _per_joint(name: str, value: float | tuple[float, ...], n: int) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise ConfigError(f"{name} must be a float or a tuple of {n} floats; got shape {arr.shape}")
+    return arr
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Settings of :class:`CartesianVelocityController`, with measured defaults.
+
+    Scalars that are per joint may also be tuples of 7 values (joint1..joint7).
+    See ``docs/controller.md`` for the measurements behind the defaults.
+
+    Attributes:
+        mode: ``"position"`` (position actuators track the IK solution) or
+            ``"torque"`` (motors, joint impedance plus pinocchio inverse dynamics).
+        control_dt: Control period in [s]; an integer multiple of the model's
+            timestep. 0.002 s = 500 Hz.
+        position_cost: FrameTask position cost in [1/m].
+        orientation_cost: FrameTask orientation cost in [1/rad].
+        posture_cost: PostureTask cost towards ``home`` in [1/rad]. Keep it small
+            relative to the frame error of one step (``|v| * control_dt``, 0.3 mm at
+            0.15 m/s): 1e-2 and above measurably degrade velocity tracking, see the
+            docs.
+        frame_lm_damping: FrameTask Levenberg-Marquardt damping (unitless), active
+            only when the frame error is large (unreachable targets).
+        max_joint_velocity: VelocityLimit in [rad/s].
+        limit_gain: ConfigurationLimit gain in (0, 1].
+        limit_margin: Distance kept from the joint limits in [rad].
+        max_lead: How far the reference position may run ahead of the actual end
+            effector, in [m]; beyond that it is clamped and the step is saturated.
+        max_lead_angle: Same for the orientation, in [rad].
+        saturation_position_tolerance: The step reports saturation when the IK
+            reference misses the desired position by more than this, in [m].
+        saturation_angle_tolerance: Same for the orientation, in [rad].
+        collision_min_distance: Distance kept between arm and obstacle geoms [m].
+        collision_detection_distance: Distance below which an arm-obstacle pair
+            becomes a constraint [m].
+        collision_gain: CollisionAvoidanceLimit gain in (0, 1].
+        position_bandwidth: Position mode: servo natural frequency omega in
+            [rad/s]. Each actuator gets ``kp = I omega**2`` and
+            ``kv = 2 zeta omega I``, with ``I`` the joint's diagonal entry of the mass
+            matrix at ``home`` (armature included), so light wrist joints get light
+            gains. None: use ``position_kp`` / ``position_kv``, or keep the model's
+            gains when those are None too.
+        position_damping_ratio: Position mode: damping ratio zeta.
+        position_kp: Explicit position-actuator stiffness in [N m/rad] (used when
+            ``position_bandwidth`` is None).
+        position_kv: Explicit position-actuator damping in [N m s/rad].
+        velocity_feedforward: Position mode: add ``kv / kp * qd_ref`` to the target
+            so the actuator damps the velocity error instead of the velocity.
+        bias_compensation: Position mode: add ``b(q, qd) / kp`` (gravity and
+            Coriolis from pinocchio when given, else from MuJoCo's ``qfrc_bias``).
+        torque_bandwidth: Torque mode: natural frequency omega in [rad/s] of the
+            computed-torque joint impedance ``tau = M(q) (qdd_ref + omega**2 e +
+            2 zeta omega de) + h(q, qd)`` (e = q_ref - q; pinocchio rnea).
+        torque_damping_ratio: Torque mode: damping ratio zeta.
+        acceleration_feedforward: Torque mode: feed the reference acceleration
+            through the inverse dynamics.
+        ik_backend: ``"box"`` passes the mink tasks and limits to DAQP with the
+            joint limits as simple bounds (fast); ``"mink"`` calls
+            :func:`mink.solve_ik` with the same tasks and limits (reference; the
+            two give the same solution).
+        solver: QP solver; only ``"daqp"`` is supported by the ``"box"`` backend.
+    """
+
+    mode: Literal["position", "torque"] = "position"
+    control_dt: float = 0.002
+    position_cost: float = 1.0
+    orientation_cost: float = 1.0
+    posture_cost: float = 1e-3
+    frame_lm_damping: float = 1.0
+    max_joint_velocity: float | tuple[float, ...] = 2.0
+    limit_gain: float = 0.95
+    limit_margin: float = 0.01
+    max_lead: float = 0.02
+    max_lead_angle: float = 0.1
+    saturation_position_tolerance: float = 1e-3
+    saturation_angle_tolerance: float = 1e-2
+    collision_min_distance: float = 0.005
+    collision_detection_distance: float = 0.03
+    collision_gain: float = 0.85
+    position_bandwidth: float | None = 60.0
+    position_damping_ratio: float = 1.0
+    position_kp: float | tuple[float, ...] | None = None
+    position_kv: float | tuple[float, ...] | None = None
+    velocity_feedforward: bool = True
+    bias_compensation: bool = True
+    torque_bandwidth: float = 100.0
+    torque_damping_ratio: float = 1.0
+    acceleration_feedforward: bool = True
+    ik_backend: Literal["box", "mink"] = "box"
+    solver: str = "daqp"
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ConfigError(f"unknown mode {self.mode!r}; available: {', '.join(MODES)}")
+        if self.ik_backend not in _IK_BACKENDS:
+            raise ConfigError(
+                f"unknown ik_backend {self.ik_backend!r}; available: {', '.join(_IK_BACKENDS)}"
+            )
+        if self.ik_backend == "box" and self.solver != "daqp":
+            raise ConfigError(f"ik_backend 'box' supports solver 'daqp' only; got {self.solver!r}")
+        positive = (
+            "control_dt",
+            "max_lead",
+            "max_lead_angle",
+            "saturation_position_tolerance",
+            "saturation_angle_tolerance",
+            "collision_detection_distance",
+        )
+        for name in positive:
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ConfigError(f"{name} must be a positive finite number; got {value!r}")
+        non_negative = (
+            "position_cost",
+            "orientation_cost",
+            "posture_cost",
+            "frame_lm_damping",
+            "limit_margin",
+            "collision_min_distance",
+        )
+        for name in non_negative:
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise ConfigError(f"{name} must be a non-negative finite number; got {value!r}")
+        for name in ("limit_gain", "collision_gain"):
+            value = getattr(self, name)
+            if not 0.0 < value <= 1.0:
+                raise ConfigError(f"{name} must be in (0, 1]; got {value!r}")
+        for name in ("position_bandwidth", "torque_bandwidth"):
+            value = getattr(self, name)
+            if value is not None and not (np.isfinite(value) and value > 0):
+                raise ConfigError(f"{name} must be a positive finite number; got {value!r}")
+        for name in ("position_damping_ratio", "torque_damping_ratio"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise ConfigError(f"{name} must be a non-negative finite number; got {value!r}")
+        per_joint = ["max_joint_velocity"]
+        per_joint += [n for n in ("position_kp", "position_kv") if getattr(self, n) is not None]
+        for name in per_joint:
+            arr = np.asarray(getattr(self, name), dtype=float)
+            if arr.ndim > 1 or not np.all(np.isfinite(arr)) or np.any(arr < 0):
+                raise ConfigError(f"{name} must be non-negative and finite; got {arr!r}")
+        if np.any(np.asarray(self.max_joint_velocity) <= 0):
+            raise ConfigError("max_joint_velocity must be positive")
+        if self.position_kp is not None and np.any(np.asarray(self.position_kp) <= 0):
+            raise ConfigError("position_kp must be positive")
+        if (self.position_kp is None) != (self.position_kv is None):
+            raise ConfigError("set both position_kp and position_kv, or neither")
+
+    def replace(self, **changes: Any) -> ControllerConfig:
+        """Return a copy with some fields changed (validated like the original)."""
+        names = {f.name for f in fields(self)}
+        unknown = sorted(set(changes) - names)
+        if unknown:
+            raise ConfigError(
+                f"unknown ControllerConfig field(s) {unknown}; available: {', '.join(sorted(names))}"
+            )
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        values.update(changes)
+        return ControllerConfig(**values)
+
+
+class ControlStatus(NamedTuple):
+    """What one control step did (all arrays are copies, world frame).
+
+    Attributes:
+        time: Simulation time after the step in [s].
+        commanded_velocity: Commanded end-effector linear velocity, shape (3,), [m/s].
+        achieved_velocity: Mean end-effector linear velocity over the step, shape
+            (3,), [m/s] (finite difference of the site position).
+        commanded_angular_velocity: Commanded angular velocity, shape (3,), [rad/s].
+        achieved_angular_velocity: Mean angular velocity over the step, shape (3,),
+            [rad/s].
+        velocity_error: ``|achieved_velocity - commanded_velocity|`` in [m/s].
+        position_error: Distance between the desired (integrated) position
+            reference and the actual end effector after the step, in [m].
+        orientation_error: Angle between the desired orientation and the actual
+            one after the step, in [rad].
+        saturated: True when the command could not be followed this step (the
+            reference was clamped, the IK missed the target by more than the
+            tolerance, or the solver failed).
+        lead_clamped: The reference was clamped to ``max_lead`` of the actual pose.
+        ik_residual: Distance between the desired position and the IK reference
+            configuration's end effector after the IK step, in [m].
+        limit_active: A joint position or velocity bound was active in the IK.
+        solver_failed: The QP failed; the IK reference was held (zero velocity).
+        ik_time: Wall time of building and solving the IK in [s].
+    """
+
+    time: float
+    commanded_velocity: np.ndarray
+    achieved_velocity: np.ndarray
+    commanded_angular_velocity: np.ndarray
+    achieved_angular_velocity: np.ndarray
+    velocity_error: float
+    position_error: float
+    orientation_error: float
+    saturated: bool
+    lead_clamped: bool
+    ik_residual: float
+    limit_active: bool
+    solver_failed: bool
+    ik_time: float
+
+
+def _check_vector(value: npt.ArrayLike, name: str) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidCommandError(f"{name} must be a numeric array of shape (3,): {exc}") from None
+    if arr.shape != (3,):
+        raise InvalidCommandError(f"{name} must have shape (3,); got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidCommandError(f"{name} must be finite; got {arr.tolist()}")
+    return arr
+
+
+def _mat_to_quat(xmat: np.ndarray, out: np.ndarray) -> np.ndarray:
+    mujoco.mju_mat2Quat(out, xmat)
+    return out
+
+
+class CartesianVelocityController:
+    """Turns end-effector velocity commands into joint commands (mink differential IK).
+
+    The controller owns the arm's actuators: at construction it sets the position
+    gains (``"position"`` mode, see ``ControllerConfig.position_bandwidth``) or converts the
+    actuators to motors (``"torque"`` mode) in ``model``. Call :meth:`reset` after
+    the simulation state is reset, then :meth:`step` once per control period; each
+    step writes ``data.ctrl`` for the arm's actuators and advances the physics by
+    ``config.control_dt``.
+
+    Example:
+
+    .. code-block:: python
+
+        ctrl = CartesianVelocityController(
+            model, data,
+            joint_names=[f"arm/joint{i}" for i in range(1, 8)],
+            actuator_names=[f"arm/actuator{i}" for i in range(1, 8)],
+            site_name="arm/attachment_site",
+            home_q=home,
+            obstacle_geoms=["table"],
+        )
+        ctrl.reset()
+        status = ctrl.step(np.array([0.1, 0.0, 0.0]))  # 10 cm/s along world x
+
+    Args:
+        model: MuJoCo model holding the arm (and possibly a scene around it).
+        data: Its data (the simulation state the controller drives).
+        joint_names: The arm's 7 hinge (or slide) joints, base to flange.
+        actuator_names: One actuator per joint, same order.
+        site_name: End-effector site.
+        home_q: Posture-task target, shape (7,), [rad]. Default: keyframe ``home``
+            (or ``<prefix>home``) when the model has one, else the joints' ``qpos0``.
+        obstacle_geoms: Geoms (table, obstacles) the arm must keep away from; empty
+            disables collision avoidance.
+        arm_geoms: The arm's geoms used for collision avoidance. Default: every
+            colliding geom on the bodies the arm joints move.
+        pinocchio_model: The arm's pinocchio model in MuJoCo's world frame (joints in
+            the same order). Required in ``"torque"`` mode; in ``"position"`` mode it
+            provides the bias compensation (else MuJoCo's ``qfrc_bias`` is used).
+        torque_limits: Motor torque limits in ``"torque"`` mode, shape (7,),
+            [N m]. Default: the actuators' ``forcerange`` (must then be set).
+        config: Controller settings.
+
+    Raises:
+        UnknownNameError: A joint, actuator, site, geom or keyframe name is unknown.
+        ConfigError: Inconsistent arguments (sizes, joint types, missing torque
+            limits or pinocchio model, control_dt not a multiple of the timestep).
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        *,
+        joint_names: Sequence[str],
+        actuator_names: Sequence[str],
+        site_name: str,
+        home_q: npt.ArrayLike | None = None,
+        obstacle_geoms: Sequence[str] = (),
+        arm_geoms: Sequence[str] | None = None,
+        pinocchio_model: Any | None = None,
+        torque_limits: npt.ArrayLike | None = None,
+        config: ControllerConfig | None = None,
+    ) -> None:
+        self.config = cfg = config if config is not None else ControllerConfig()
+        self.model = model
+        self.data = data
+        n = len(joint_names)
+        if n == 0 or len(actuator_names) != n:
+            raise ConfigError(
+                f"need one actuator per joint; got {n} joints and {len(actuator_names)} actuators"
+            )
+        self.n_joints = n
+        self.joint_names = tuple(joint_names)
+        self.actuator_names = tuple(actuator_names)
+        self.site_name = site_name
+
+        self._jnt_ids = np.array(
+            [self._name2id(mujoco.mjtObj.mjOBJ_JOINT, j, "joint") for j in joint_names]
+        )
+        for j, jid in zip(joint_names, self._jnt_ids):
+            if int(model.jnt_type[jid]) not in (
+                int(mujoco.mjtJoint.mjJNT_HINGE),
+                int(mujoco.mjtJoint.mjJNT_SLIDE),
+            ):
+                raise ConfigError(f"joint {j!r} must be a hinge or slide joint")
+        self._qadr = model.jnt_qposadr[self._jnt_ids].copy()
+        self._vadr = model.jnt_dofadr[self._jnt_ids].copy()
+        self._act_ids = np.array(
+            [self._name2id(mujoco.mjtObj.mjOBJ_ACTUATOR, a, "actuator") for a in actuator_names]
+        )
+        for a, aid, jid in zip(actuator_names, self._act_ids, self._jnt_ids):
+            if int(model.actuator_trntype[aid]) != int(mujoco.mjtTrn.mjTRN_JOINT) or int(
+                model.actuator_trnid[aid, 0]
+            ) != int(jid):
+                raise ConfigError(f"actuator {a!r} must drive joint {model.joint(jid).name!r}")
+        self._site_id = self._name2id(mujoco.mjtObj.mjOBJ_SITE, site_name, "site")
+
+        nsub = cfg.control_dt / model.opt.timestep
+        self._n_substeps = round(nsub)
+        if self._n_substeps < 1 or abs(nsub - self._n_substeps) > 1e-6:
+            raise ConfigError(
+                f"control_dt {cfg.control_dt} s must be an integer multiple of the model "
+                f"timestep {model.opt.timestep} s"
+            )
+        self._dt = cfg.control_dt
+        self._sim_dt = model.opt.timestep
+
+        self.home_q = self._resolve_home(home_q)
+
+        # Pinocchio model (torque mode; optional bias source in position mode).
+        self._pin = pinocchio_model
+        self._pin_data = None
+        if pinocchio_model is not None:
+            if pinocchio_model.nq != n or pinocchio_model.nv != n:
+                raise ConfigError(
+                    f"pinocchio model must have {n} joints in the arm's order; "
+                    f"got nq={pinocchio_model.nq}, nv={pinocchio_model.nv}"
+                )
+            self._pin_data = pinocchio_model.createData()
+        elif cfg.mode == "torque":
+            raise ConfigError("mode 'torque' needs the arm's pinocchio_model")
+
+        self._configure_actuators(torque_limits)
+
+        # ---- mink IK problem (created once; reused every step) ----
+        self._conf = mink.Configuration(model)
+        self._frame_task = mink.FrameTask(
+            site_name,
+            "site",
+            position_cost=cfg.position_cost,
+            orientation_cost=cfg.orientation_cost,
+            lm_damping=cfg.frame_lm_damping,
+        )
+        self._posture_task = mink.PostureTask(model, cost=cfg.posture_cost)
+        self._config_limit = mink.ConfigurationLimit(
+            model, gain=cfg.limit_gain, min_distance_from_limits=cfg.limit_margin
+        )
+        vmax = _per_joint("max_joint_velocity", cfg.max_joint_velocity, n)
+        self._velocity_limit = mink.VelocityLimit(
+            model, {j: float(v) for j, v in zip(joint_names, vmax)}
+        )
+        self._collision_limit = self._make_collision_limit(obstacle_geoms, arm_geoms)
+        self._tasks = [self._frame_task, self._posture_task]
+        self._limits: list[mink.Limit] = [self._config_limit, self._velocity_limit]
+        if self._collision_limit is not None:
+            self._limits.append(self._collision_limit)
+
+        nv = model.nv
+        self._nv = nv
+        self._vmax_dt = vmax * self._dt
+        arm_lower = self._config_limit.lower[self._qadr]
+        arm_upper = self._config_limit.upper[self._qadr]
+        unlimited = ~model.jnt_limited[self._jnt_ids].astype(bool)
+        arm_lower[unlimited] = -np.inf
+        arm_upper[unlimited] = np.inf
+        self._q_lower = arm_lower
+        self._q_upper = arm_upper
+        # Scratch buffers for the box backend.
+        self._H = np.empty((nv, nv))
+        self._c = np.empty(nv)
+        self._lo = np.zeros(nv)
+        self._hi = np.zeros(nv)
+        self._no_rows = np.zeros((0, nv))
+        self._sense = np.zeros(nv, dtype=c_int)
+        self._dq = np.zeros(nv)
+        self._posture_diag = np.zeros(nv)
+        self._frozen = np.ones(nv, dtype=bool)
+        self._frozen[self._vadr] = False
+        self._posture_diag[:] = 1.0  # frozen dofs: any positive curvature (dq = 0 there)
+        self._posture_diag[self._vadr] = cfg.posture_cost**2
+        self._damping = 1e-12
+
+        # Gains.
+        self._torque_kp = cfg.torque_bandwidth**2
+        self._torque_kd = 2.0 * cfg.torque_damping_ratio * cfg.torque_bandwidth
+        self._dof_damping = model.dof_damping[self._vadr].copy()
+
+        # State (set by reset()).
+        self._p_ref = np.zeros(3)
+        self._quat_ref = np.array([1.0, 0.0, 0.0, 0.0])
+        self._p_cmd = np.zeros(3)
+        self._p_act = np.zeros(3)
+        self._quat_act = np.array([1.0, 0.0, 0.0, 0.0])
+        self._qd_ref = np.zeros(n)
+        self._qdd_ref = np.zeros(n)
+        self._q_ref_prev = np.zeros(n)
+        self._target = None
+        self._zero3 = np.zeros(3)
+        self._tmp_quat = np.empty(4)
+        self._tmp_quat2 = np.empty(4)
+        self._tmp_quat3 = np.empty(4)
+        self._tmp_vec = np.empty(3)
+        self._reset_done = False
+
+    # ------------------------------------------------------------------ setup
+
+    def _name2id(self, obj: mujoco.mjtObj, name: str, kind: str) -> int:
+        idx = mujoco.mj_name2id(self.model, obj, name)
+        if idx < 0:
+            count = {
+                "joint": self.model.njnt,
+                "actuator": self.model.nu,
+                "site": self.model.nsite,
+                "geom": self.model.ngeom,
+                "keyframe": self.model.nkey,
+            }[kind]
+            names = [mujoco.mj_id2name(self.model, obj, i) or f"<{i}>" for i in range(count)]
+            shown = ", ".join(names[:30]) + (" ..." if len(names) > 30 else "")
+            raise UnknownNameError(f"unknown {kind} {name!r}; available: {shown}")
+        return idx
+
+    def _resolve_home(self, home_q: npt.ArrayLike | None) -> np.ndarray:
+        n = self.n_joints
+        if home_q is not None:
+            q = np.asarray(home_q, dtype=float)
+            if q.shape != (n,) or not np.all(np.isfinite(q)):
+                raise ConfigError(f"home_q must be finite with shape ({n},); got {q.shape}")
+            return q.copy()
+        prefix = self.joint_names[0][: -len("joint1")] if self.joint_names[0].endswith("1") else ""
+        for key in (f"{prefix}home", "home"):
+            kid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, key)
+            if kid >= 0:
+                return self.model.key_qpos[kid, self._qadr].copy()
+        return self.model.qpos0[self._qadr].copy()
+
+    def _home_inertia(self) -> np.ndarray:
+        """Diagonal of the joint-space mass matrix at home (armature included)."""
+        scratch = mujoco.MjData(self.model)
+        scratch.qpos[self._qadr] = self.home_q
+        mujoco.mj_forward(self.model, scratch)
+        mass = np.zeros((self.model.nv, self.model.nv))
+        mujoco.mj_fullM(self.model, scratch, mass)
+        return np.diag(mass)[self._vadr].copy()
+
+    def _configure_actuators(self, torque_limits: npt.ArrayLike | None) -> None:
+        model, cfg, ids = self.model, self.config, self._act_ids
+        self._gear = model.actuator_gear[ids, 0].copy()
+        if cfg.mode == "position":
+            kp = kv = None
+            if cfg.position_bandwidth is not None:
+                inertia = self._home_inertia()
+                kp = inertia * cfg.position_bandwidth**2
+                kv = inertia * (2.0 * cfg.position_damping_ratio * cfg.position_bandwidth)
+            elif cfg.position_kp is not None:
+                kp = _per_joint("position_kp", cfg.position_kp, self.n_joints)
+                kv = _per_joint("position_kv", cfg.position_kv, self.n_joints)
+            if kp is not None:
+                model.actuator_gainprm[ids, :] = 0.0
+                model.actuator_gainprm[ids, 0] = kp
+                model.actuator_biasprm[ids, :] = 0.0
+                model.actuator_biasprm[ids, 1] = -kp
+                model.actuator_biasprm[ids, 2] = -kv
+                model.actuator_gaintype[ids] = int(mujoco.mjtGain.mjGAIN_FIXED)
+                model.actuator_biastype[ids] = int(mujoco.mjtBias.mjBIAS_AFFINE)
+                model.actuator_dyntype[ids] = int(mujoco.mjtDyn.mjDYN_NONE)
+            kp_model = model.actuator_gainprm[ids, 0]
+            ok = (
+                (model.actuator_biastype[ids] == int(mujoco.mjtBias.mjBIAS_AFFINE))
+                & np.isclose(model.actuator_biasprm[ids, 1], -kp_model)
+                & (kp_model > 0)
+            )
+            if not np.all(ok):
+                raise ConfigError(
+                    "position mode needs position actuators (gain kp, bias -kp q - kv qd); "
+                    "set ControllerConfig.position_bandwidth to configure them"
+                )
+            # Actuator force is gear * (kp (ctrl - gear q) - kv gear qd) for a joint
+            # transmission; with gear 1 (the convention) this is the servo law above.
+            self._kp = kp_model.copy()
+            self._kv = -model.actuator_biasprm[ids, 2].copy()
+            self._ctrl_lo = np.where(
+                model.actuator_ctrllimited[ids].astype(bool),
+                model.actuator_ctrlrange[ids, 0],
+                -np.inf,
+            )
+            self._ctrl_hi = np.where(
+                model.actuator_ctrllimited[ids].astype(bool),
+                model.actuator_ctrlrange[ids, 1],
+                np.inf,
+            )
+        else:
+            if torque_limits is None:
+                if not np.all(model.actuator_forcelimited[ids]):
+                    raise ConfigError(
+                        "mode 'torque' needs torque_limits, or actuators with a forcerange"
+                    )
+                limits = np.abs(model.actuator_forcerange[ids]).min(axis=1)
+            else:
+                limits = np.asarray(torque_limits, dtype=float)
+                if limits.shape != (self.n_joints,) or not np.all(limits > 0):
+                    raise ConfigError(
+                        f"torque_limits must be positive with shape ({self.n_joints},)"
+                    )
+            model.actuator_gaintype[ids] = int(mujoco.mjtGain.mjGAIN_FIXED)
+            model.actuator_biastype[ids] = int(mujoco.mjtBias.mjBIAS_NONE)
+            model.actuator_dyntype[ids] = int(mujoco.mjtDyn.mjDYN_NONE)
+            model.actuator_gainprm[ids, :] = 0.0
+            model.actuator_gainprm[ids, 0] = 1.0
+            model.actuator_biasprm[ids, :] = 0.0
+            model.actuator_ctrllimited[ids] = 1
+            model.actuator_ctrlrange[ids, 0] = -limits / np.abs(self._gear)
+            model.actuator_ctrlrange[ids, 1] = limits / np.abs(self._gear)
+            self.torque_limits = limits.copy()
+            self._ctrl_lo = model.actuator_ctrlrange[ids, 0].copy()
+            self._ctrl_hi = model.actuator_ctrlrange[ids, 1].copy()
+
+    def _make_collision_limit(
+        self, obstacle_geoms: Sequence[str], arm_geoms: Sequence[str] | None
+    ) -> mink.CollisionAvoidanceLimit | None:
+        if not obstacle_geoms:
+            return None
+        model = self.model
+        obstacles = [self._name2id(mujoco.mjtObj.mjOBJ_GEOM, g, "geom") for g in obstacle_geoms]
+        if arm_geoms is None:
+            moved = set()
+            for jid in self._jnt_ids:
+                moved.add(int(model.jnt_bodyid[jid]))
+            # Every descendant of a body moved by an arm joint moves with the arm.
+            for b in range(model.nbody):
+                p = b
+                while p > 0:
+                    if p in moved:
+                        moved.add(b)
+                        break
+                    p = int(model.body_parentid[p])
+            arm = [
+                g
+                for g in range(model.ngeom)
+                if int(model.geom_bodyid[g]) in moved
+                and (model.geom_contype[g] or model.geom_conaffinity[g])
+            ]
+        else:
+            arm = [self._name2id(mujoco.mjtObj.mjOBJ_GEOM, g, "geom") for g in arm_geoms]
+        if not arm:
+            raise ConfigError("collision avoidance needs arm geoms; none collide in this model")
+        cfg = self.config
+        limit = mink.CollisionAvoidanceLimit(
+            model,
+            geom_pairs=[(arm, obstacles)],
+            gain=cfg.collision_gain,
+            minimum_distance_from_collisions=cfg.collision_min_distance,
+            collision_detection_distance=cfg.collision_detection_distance,
+        )
+        # mink builds the pairs through a set; sort them so the constraint rows, and
+        # hence the solution, do not depend on hashing order.
+        limit.geom_id_pairs = sorted(limit.geom_id_pairs)
+        limit.max_num_contacts = len(limit.geom_id_pairs)
+        limit.broadphase_min_pairs = 0
+        limit._init_broadphase(model)
+        return limit
+
+    # ------------------------------------------------------------------ API
+
+    @property
+    def q_ref(self) -> np.ndarray:
+        """The IK reference configuration of the arm joints, shape (7,), [rad] (copy)."""
+        return self._conf.data.qpos[self._qadr].copy()
+
+    @property
+    def qd_ref(self) -> np.ndarray:
+        """The IK reference joint velocity of the last step, shape (7,), [rad/s]."""
+        return self._qd_ref.copy()
+
+    @property
+    def reference_position(self) -> np.ndarray:
+        """Desired end-effector position (integrated, lead-bounded), shape (3,), [m]."""
+        return self._p_ref.copy()
+
+    @property
+    def reference_quaternion(self) -> np.ndarray:
+        """Desired end-effector orientation as a unit quaternion (w, x, y, z)."""
+        return self._quat_ref.copy()
+
+    @property
+    def commanded_position(self) -> np.ndarray:
+        """Start position plus the integral of every command since reset, (3,), [m].
+
+        Unlike :attr:`reference_position` it is never clamped: the distance to the
+        actual end effector is the position drift against the integrated command.
+        """
+        return self._p_cmd.copy()
+
+    @property
+    def ee_position(self) -> np.ndarray:
+        """Actual end-effector position, shape (3,), [m]."""
+        return self._p_act.copy()
+
+    @property
+    def ee_quaternion(self) -> np.ndarray:
+        """Actual end-effector orientation (w, x, y, z)."""
+        return self._quat_act.copy()
+
+    @property
+    def joint_lower(self) -> np.ndarray:
+        """Joint lower bounds the IK keeps (range plus margin), shape (7,), [rad]."""
+        return self._q_lower.copy()
+
+    @property
+    def joint_upper(self) -> np.ndarray:
+        """Joint upper bounds the IK keeps (range minus margin), shape (7,), [rad]."""
+        return self._q_upper.copy()
+
+    def reset(self) -> None:
+        """Start a new episode from the current simulation state.
+
+        Reads the arm's joint positions from ``data`` (reset it first, e.g. to the
+        ``home`` keyframe), sets the IK reference to them (clipped into the joint
+        limits) and the desired pose to the current end-effector pose; the
+        orientation at reset is held until an angular velocity is commanded.
+        """
+        model, data = self.model, self.data
+        mujoco.mj_forward(model, data)
+        conf_q = data.qpos.copy()
+        conf_q[self._qadr] = np.clip(data.qpos[self._qadr], self._q_lower, self._q_upper)
+        self._conf.update(conf_q)
+        posture = data.qpos.copy()
+        posture[self._qadr] = self.home_q
+        self._posture_task.set_target(posture)
+        self._read_actual()
+        self._p_ref[:] = self._p_act
+        self._p_cmd[:] = self._p_act
+        self._quat_ref[:] = self._quat_act
+        self._frame_task.set_target(
+            mink.SE3(wxyz_xyz=np.concatenate([self._quat_ref, self._p_ref]))
+        )
+        self._target = self._frame_task.transform_target_to_world.wxyz_xyz
+        self._qd_ref[:] = 0.0
+        self._qdd_ref[:] = 0.0
+        self._q_ref_prev[:] = conf_q[self._qadr]
+        if self.config.mode == "position":
+            self._write_position_ctrl(conf_q[self._qadr])
+        self._reset_done = True
+
+    def step(
+        self,
+        linear_velocity: npt.ArrayLike,
+        angular_velocity: npt.ArrayLike | None = None,
+    ) -> ControlStatus:
+        """Run one control period: IK, joint command, physics.
+
+        Args:
+            linear_velocity: Desired end-effector velocity in the world frame, shape
+                (3,), [m/s].
+            angular_velocity: Desired angular velocity in the world frame, shape (3,),
+                [rad/s]. None holds the current reference orientation.
+
+        Returns:
+            The step's :class:`ControlStatus`.
+
+        Raises:
+            InvalidCommandError: A command is not a finite array of shape (3,).
+            RuntimeError: :meth:`reset` was not called first.
+        """
+        v = _check_vector(linear_velocity, "linear_velocity")
+        w = (
+            self._zero3
+            if angular_velocity is None
+            else _check_vector(angular_velocity, "angular_velocity")
+        )
+        if not self._reset_done:
+            raise RuntimeError("call reset() before step()")
+        cfg, dt = self.config, self._dt
+
+        # 1. Integrate the desired pose and bound its lead over the actual pose.
+        self._p_cmd += v * dt
+        self._p_ref += v * dt
+        if angular_velocity is not None:
+            dquat = self._tmp_quat
+            dquat[:] = (1.0, 0.0, 0.0, 0.0)
+            mujoco.mju_quatIntegrate(dquat, w, dt)
+            mujoco.mju_mulQuat(self._tmp_quat2, dquat, self._quat_ref)
+            mujoco.mju_normalize4(self._tmp_quat2)
+            self._quat_ref[:] = self._tmp_quat2
+        lead_clamped = self._clamp_lead()
+
+        # 2. Differential IK on the reference configuration.
+        target = self._target
+        target[:4] = self._quat_ref
+        target[4:] = self._p_ref
+        t0 = time.perf_counter()
+        dq, solver_failed, limit_active = self._solve_ik()
+        ik_time = time.perf_counter() - t0
+        conf = self._conf
+        q_prev = self._q_ref_prev
+        q_prev[:] = conf.data.qpos[self._qadr]
+        conf.integrate_inplace(dq, 1.0)
+        qd_ref = dq[self._vadr] / dt
+        self._qdd_ref[:] = (qd_ref - self._qd_ref) / dt
+        self._qd_ref[:] = qd_ref
+        ik_residual = float(np.linalg.norm(conf.data.site_xpos[self._site_id] - self._p_ref))
+        ik_angle = self._angle_to_ref(conf.data.site_xmat[self._site_id])
+
+        # 3. Joint command and physics.
+        p_before = self._p_act.copy()
+        quat_before = self._quat_act.copy()
+        self._actuate_and_step(q_prev)
+
+        # 4. Measure.
+        self._read_actual()
+        achieved_v = (self._p_act - p_before) / dt
+        achieved_w = self._angular_velocity(quat_before, self._quat_act, dt)
+        position_error = float(np.linalg.norm(self._p_ref - self._p_act))
+        orientation_error = self._angle_to_ref(self.data.site_xmat[self._site_id])
+        saturated = (
+            lead_clamped
+            or solver_failed
+            or ik_residual > cfg.saturation_position_tolerance
+            or ik_angle > cfg.saturation_angle_tolerance
+        )
+        return ControlStatus(
+            time=float(self.data.time),
+            commanded_velocity=v.copy(),
+            achieved_velocity=achieved_v,
+            commanded_angular_velocity=np.array(w, dtype=float),
+            achieved_angular_velocity=achieved_w,
+            velocity_error=float(np.linalg.norm(achieved_v - v)),
+            position_error=position_error,
+            orientation_error=orientation_error,
+            saturated=bool(saturated),
+            lead_clamped=lead_clamped,
+            ik_residual=ik_residual,
+            limit_active=limit_active,
+            solver_failed=solver_failed,
+            ik_time=ik_time,
+        )
+
+    # ------------------------------------------------------------------ internals
+
+    def _read_actual(self) -> None:
+        """Bring the simulation's kinematics up to date and read the site pose."""
+        mujoco.mj_kinematics(self.model, self.data)
+        self._p_act[:] = self.data.site_xpos[self._site_id]
+        _mat_to_quat(self.data.site_xmat[self._site_id], self._quat_act)
+
+    def _angle_to_ref(self, xmat: np.ndarray) -> float:
+        q = self._tmp_quat
+        _mat_to_quat(xmat, q)
+        return abs(self._rotation_vector(self._quat_ref, q, self._tmp_vec, norm_only=True))
+
+    def _rotation_vector(
+        self, quat_to: np.ndarray, quat_from: np.ndarray, out: np.ndarray, norm_only: bool = False
+    ) -> float:
+        """World-frame rotation vector r with exp(r) * R_from = R_to; returns |r|."""
+        inv = self._tmp_quat2
+        mujoco.mju_negQuat(inv, quat_from)
+        diff = self._tmp_quat3
+        mujoco.mju_mulQuat(diff, quat_to, inv)
+        mujoco.mju_quat2Vel(out, diff, 1.0)
+        return float(np.linalg.norm(out))
+
+    def _angular_velocity(
+        self, quat_from: np.ndarray, quat_to: np.ndarray, dt: float
+    ) -> np.ndarray:
+        out = np.empty(3)
+        self._rotation_vector(quat_to, quat_from, out)
+        return out / dt
+
+    def _clamp_lead(self) -> bool:
+        cfg = self.config
+        clamped = False
+        d = self._p_ref - self._p_act
+        dist = float(np.linalg.norm(d))
+        if dist > cfg.max_lead:
+            self._p_ref[:] = self._p_act + d * (cfg.max_lead / dist)
+            clamped = True
+        r = self._tmp_vec
+        angle = self._rotation_vector(self._quat_ref, self._quat_act, r)
+        if angle > cfg.max_lead_angle:
+            r *= cfg.max_lead_angle / angle
+            dquat = np.empty(4)
+            mujoco.mju_axisAngle2Quat(dquat, r / cfg.max_lead_angle, cfg.max_lead_angle)
+            mujoco.mju_mulQuat(self._quat_ref, dquat, self._quat_act)
+            mujoco.mju_normalize4(self._quat_ref)
+            clamped = True
+        return clamped
+
+    def _solve_ik(self) -> tuple[np.ndarray, bool, bool]:
+        """Return (dq over one control period, solver failed, limit active)."""
+        cfg, conf, dt = self.config, self._conf, self._dt
+        try:
+            if cfg.ik_backend == "mink":
+                v = mink.solve_ik(
+                    conf,
+                    self._tasks,
+                    dt,
+                    cfg.solver,
+                    damping=self._damping,
+                    limits=self._limits,
+                )
+                dq = v * dt
+                dq[self._frozen] = 0.0
+                limit_active = self._limit_active(dq)
+            else:
+                dq, limit_active = self._solve_box()
+        except (mink.NoSolutionFound, ValueError, np.linalg.LinAlgError):
+            dq, limit_active = None, False
+        if dq is None or not np.all(np.isfinite(dq)):
+            self._dq[:] = 0.0
+            return self._dq, True, False
+        return dq, False, limit_active
+
+    def _limit_active(self, dq: np.ndarray) -> bool:
+        a = self._vadr
+        return bool(np.any(dq[a] <= self._lo[a] + 1e-9) or np.any(dq[a] >= self._hi[a] - 1e-9))
+
+    def _solve_box(self) -> tuple[np.ndarray | None, bool]:
+        conf = self._conf
+        nv = self._nv
+        # Objective: the FrameTask residual (mink computes error and Jacobian), plus
+        # the PostureTask, whose Jacobian is the identity (diagonal Hessian).
+        W, e, mu = self._frame_task.compute_qp_residual(conf)
+        H, c = self._H, self._c
+        np.matmul(W.T, W, out=H)
+        np.matmul(e, W, out=c)
+        np.negative(c, out=c)
+        _, pe, pmu = self._posture_task.compute_qp_residual(conf)
+        c -= pe * self._posture_task.cost
+        H.flat[:: nv + 1] += self._posture_diag + (self._damping + mu + pmu)
+        # Joint position and velocity limits as simple bounds on dq.
+        q = conf.data.qpos[self._qadr]
+        lo, hi = self._lo, self._hi
+        gain = self._config_limit.gain
+        lo[self._vadr] = np.maximum(gain * (self._q_lower - q), -self._vmax_dt)
+        hi[self._vadr] = np.minimum(gain * (self._q_upper - q), self._vmax_dt)
+        np.minimum(lo, hi, out=lo)  # never an empty box (q_ref stays inside its range)
+        # Frozen (non-arm) dofs: lo = hi = 0.
+        rows, upper, lower, sense = self._no_rows, hi, lo, self._sense
+        if self._collision_limit is not None:
+            G, h = self._collision_limit.compute_qp_inequalities(conf, self._dt)
+            active = np.isfinite(h)
+            if np.any(active):
+                rows = G[active]
+                m = rows.shape[0]
+                upper = np.concatenate([hi, h[active]])
+                lower = np.concatenate([lo, np.full(m, -_NO_BOUND)])
+                sense = np.zeros(nv + m, dtype=c_int)
+        x, _, exitflag, _ = daqp.solve(H, c, rows, upper, lower, sense)
+        if exitflag <= 0:
+            return None, False
+        dq = self._dq
+        dq[:] = x
+        dq[self._frozen] = 0.0
+        return dq, self._limit_active(dq)
+
+    def _write_position_ctrl(self, q_target: np.ndarray) -> None:
+        self.data.ctrl[self._act_ids] = np.clip(q_target, self._ctrl_lo, self._ctrl_hi)
+
+    def _bias(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None) -> np.ndarray:
+        """Inverse dynamics of the arm (pinocchio), or MuJoCo's last qfrc_bias."""
+        if self._pin is not None:
+            import pinocchio as pin  # noqa: PLC0415 (optional at import time)
+
+            if qdd is None:
+                return pin.nonLinearEffects(self._pin, self._pin_data, q, qd)
+            return pin.rnea(self._pin, self._pin_data, q, qd, qdd)
+        return self.data.qfrc_bias[self._vadr]
+
+    def _actuate_and_step(self, q_prev: np.ndarray) -> None:
+        model, data, cfg = self.model, self.data, self.config
+        qd_ref = self._qd_ref
+        qadr, vadr, act = self._qadr, self._vadr, self._act_ids
+        sim_dt = self._sim_dt
+        for i in range(1, self._n_substeps + 1):
+            q_ref = q_prev + qd_ref * ((i - 1) * sim_dt)
+            if cfg.mode == "position":
+                target = q_ref
+                if cfg.velocity_feedforward:
+                    target = target + (self._kv / self._kp) * qd_ref
+                if cfg.bias_compensation:
+                    b = self._bias(data.qpos[qadr], data.qvel[vadr], None)
+                    target = target + b / self._kp
+                self._write_position_ctrl(target)
+            else:
+                q = data.qpos[qadr]
+                qd = data.qvel[vadr]
+                # Computed-torque impedance: tau = M(q) a + h(q, qd) with
+                # a = qdd_ref + kp (q_ref - q) + kd (qd_ref - qd), in one rnea call.
+                a = self._torque_kp * (q_ref - q) + self._torque_kd * (qd_ref - qd)
+                if cfg.acceleration_feedforward:
+                    a += self._qdd_ref
+                tau = self._bias(q, qd, a) + self._dof_damping * qd
+                data.ctrl[act] = np.clip(tau / self._gear, self._ctrl_lo, self._ctrl_hi)
+            mujoco.mj_step(model, data)
