@@ -27,6 +27,7 @@ __all__ = [
     "ArmSpec",
     "Pose",
     "arm_spec",
+    "file_base_pose",
     "pinocchio_model",
     "pinocchio_model_from_mjcf",
 ]
@@ -211,6 +212,24 @@ def _root_pose_and_gravity(path: str, root_body: str) -> tuple[Pose, np.ndarray]
     mujoco.mj_kinematics(model, data)
     pose = Pose(pos=data.xpos[body_id].copy(), quat=data.xquat[body_id].copy())
     return pose, model.opt.gravity.copy()
+
+
+def file_base_pose(name: str) -> Pose:
+    """Return the pose the arm's own MJCF file gives its base body ``link0``.
+
+    A scene that attaches the arm at a frame places ``link0`` at ``frame * file_base_pose``.
+
+    Args:
+        name: one of :data:`ARMS`.
+
+    Returns:
+        The pose of ``link0`` in the arm file's world frame (the identity for both arms).
+
+    Raises:
+        UnknownNameError: if ``name`` is not one of :data:`ARMS`.
+    """
+    spec = arm_spec(name)
+    return _root_pose_and_gravity(str(spec.xml_path.resolve()), spec.base_body)[0]
 
 
 def pinocchio_model_from_mjcf(
