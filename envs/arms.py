@@ -71,6 +71,14 @@ class Pose:
         object.__setattr__(self, "pos", pos)
         object.__setattr__(self, "quat", _readonly(quat / norm, (4,), "Pose.quat"))
 
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Pose):
+            return NotImplemented
+        return bool(np.array_equal(self.pos, other.pos) and np.array_equal(self.quat, other.quat))
+
+    def __hash__(self) -> int:
+        return hash((tuple(self.pos), tuple(self.quat)))
+
     def to_se3(self) -> pinocchio.SE3:
         """Return the pose as a pinocchio ``SE3``."""
         w, x, y, z = self.quat
