@@ -1,0 +1,690 @@
+"""GP-MDS: the modulation of a dynamical system learned by Gaussian processes.
+
+The reshaped system is ``xdot = g(x) = M(x) f(x)`` with
+``M(x) = (1 + kappa(x)) R(theta(x))`` (see :mod:`lmds.rotations` for theta).
+theta and kappa are the posterior means of independent zero-mean GPs that share
+their inputs and kernel. What this implementation guarantees by construction:
+
+- **No spurious attractor.** The predicted kappa is passed through a smooth floor
+  map (identity above ``kappa_floor + 0.1``, exponential approach to
+  ``kappa_floor`` below), so ``kappa(x) > kappa_floor > -1`` for any data and
+  M(x) has full rank: g(x) = 0 exactly where f(x) = 0.
+- **Exact locality.** The kernel is Wendland's compactly supported, positive
+  definite kernel ``k(r) = s (1 - r/c)_+^m (m r/c + 1)`` with
+  ``m = floor(d/2) + 3``, exactly zero for ``r >= c``. Its curvature at r = 0
+  equals that of a squared-exponential kernel of the given ``lengthscale`` l,
+  which fixes the support ``c = l sqrt(m (m + 1))`` (for d = 2, 3:
+  ``c = sqrt(20) l``, about 4.47 l). M(x) == I exactly for every x at distance
+  >= :attr:`GPMDS.locality_radius` (= c) from all training inputs.
+- **Identity at the attractor.** theta and kappa are multiplied by a smooth radial
+  factor that is 0 within :attr:`GPMDS.identity_radius` of x* and 1 beyond
+  ``min_attractor_distance``, so M == I exactly in a ball around x* and x* keeps
+  the local stability of f. Training points within ``min_attractor_distance`` of
+  x* are dropped.
+
+Adding a point costs O(N^2) (a rank-one Cholesky append of ``K + noise_var I``);
+a query costs O(N d) and never changes the model.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+from scipy.linalg import cho_factor, solve_triangular
+
+from lmds import rotations
+from lmds._validation import as_point, as_points, positive_scalar
+from lmds.dynamics import DynamicalSystem, ds_from_dict
+from lmds.exceptions import InvalidInputError, ModelFormatError
+
+#: Version of the file format written by :meth:`GPMDS.save`.
+FORMAT_VERSION = 1
+_FORMAT_NAME = "lmds.gpmds"
+
+#: Width of the band above ``kappa_floor`` in which the floor map bends.
+_FLOOR_BAND = 0.1
+
+#: Pairs whose |f(x)| or |xdot| is at most this [u/s] have no direction and are skipped.
+MIN_SPEED = 1e-9
+
+_QUERY_CHUNK = 512
+
+
+class ModulationParameters(NamedTuple):
+    """The modulation at one point, as used in M = (1 + kappa) R(theta).
+
+    Attributes:
+        theta: rotation parameters, shape (d (d - 1) / 2,) [rad].
+        kappa: speed factor, > kappa_floor.
+    """
+
+    theta: np.ndarray
+    kappa: float
+
+
+class Hyperparameters(NamedTuple):
+    """Kernel and selection settings of a :class:`GPMDS` model (see its constructor)."""
+
+    lengthscale: float
+    signal_var: float
+    noise_var: float
+    angle_tol: float
+    speed_tol: float | None
+    min_attractor_distance: float
+    identity_radius: float
+    kappa_floor: float
+    kappa_max: float
+    max_speed: float | None
+
+
+class GPMDS:
+    """A dynamical system reshaped by a GP-learned local modulation.
+
+    Args:
+        original: the original dynamics f, a :class:`lmds.dynamics.DynamicalSystem`.
+        lengthscale: kernel lengthscale l [u] (the squared-exponential lengthscale
+            with the same curvature; the kernel's support is ~4.47 l in 2-D/3-D).
+        signal_var: kernel signal variance sigma_f^2 (dimensionless).
+        noise_var: observation noise variance sigma_n^2 (dimensionless).
+        angle_tol: selection threshold on the rotation error [rad] (norm of the
+            difference of rotation parameters).
+        speed_tol: selection threshold on the kappa error, or None to select on
+            the rotation only.
+        min_attractor_distance: r0 [u]; training pairs closer than this to x* are
+            dropped, and the modulation reaches full strength at this distance.
+        kappa_floor: lower bound of kappa, in (-1, 0).
+        identity_radius: M == I exactly within this distance of x* [u]; default
+            ``min_attractor_distance / 2``; must not exceed min_attractor_distance.
+        kappa_max: training targets of kappa are clipped to
+            [kappa_floor, kappa_max].
+        max_speed: optional cap on |g(x)| [u/s] that keeps the direction.
+
+    The defaults are the LASA benchmark's, for positions and velocities normalised
+    to unit maximum norm.
+    """
+
+    def __init__(
+        self,
+        original: DynamicalSystem,
+        *,
+        lengthscale: float = 0.1,
+        signal_var: float = 1.0,
+        noise_var: float = 0.1,
+        angle_tol: float = 0.1,
+        speed_tol: float | None = 0.1,
+        min_attractor_distance: float = 0.05,
+        kappa_floor: float = -0.9,
+        identity_radius: float | None = None,
+        kappa_max: float = 10.0,
+        max_speed: float | None = None,
+    ) -> None:
+        if not isinstance(original, DynamicalSystem):
+            raise InvalidInputError(
+                f"original must be an lmds DynamicalSystem, got {type(original).__name__}"
+            )
+        self._f = original
+        self._dim = original.dim
+        if self._dim < 2:
+            raise InvalidInputError(f"GP-MDS needs dim >= 2, got {self._dim}")
+        self._p = rotations.num_params(self._dim)
+        self._m = self._dim // 2 + 3
+        r0 = positive_scalar(min_attractor_distance, "min_attractor_distance", allow_zero=True)
+        r_id = r0 / 2 if identity_radius is None else float(identity_radius)
+        if not (0.0 <= r_id <= r0) or not math.isfinite(r_id):
+            raise InvalidInputError(
+                f"identity_radius must be in [0, min_attractor_distance={r0}], got {identity_radius}"
+            )
+        floor = float(kappa_floor)
+        if not (-1.0 < floor < 0.0):
+            raise InvalidInputError(f"kappa_floor must be in (-1, 0), got {kappa_floor}")
+        kmax = positive_scalar(kappa_max, "kappa_max")
+        self._sel = {
+            "angle_tol": positive_scalar(angle_tol, "angle_tol", allow_zero=True),
+            "speed_tol": None
+            if speed_tol is None
+            else positive_scalar(speed_tol, "speed_tol", allow_zero=True),
+        }
+        self._r0 = r0
+        self._r_id = r_id
+        self._floor = floor
+        self._band = min(_FLOOR_BAND, -floor / 2)
+        self._kmax = kmax
+        self._max_speed = None if max_speed is None else positive_scalar(max_speed, "max_speed")
+        self._set_kernel(lengthscale, signal_var, noise_var)
+        cap = 64
+        self._n = 0
+        self._X = np.empty((cap, self._dim))
+        self._Y = np.empty((cap, self._p + 1))
+        self._L = np.zeros((cap, cap))
+        self._z = np.empty((cap, self._p + 1))
+        self._sqn = np.empty(cap)
+        self._alpha = np.zeros((0, self._p + 1))
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def dim(self) -> int:
+        """State dimension d."""
+        return self._dim
+
+    @property
+    def attractor(self) -> np.ndarray:
+        """x*, shape (d,), the attractor of the original dynamics."""
+        return self._f.attractor
+
+    @property
+    def original(self) -> DynamicalSystem:
+        """The original dynamics f."""
+        return self._f
+
+    @property
+    def n_points(self) -> int:
+        """Number of training points kept."""
+        return self._n
+
+    @property
+    def X(self) -> np.ndarray:
+        """Training inputs, shape (N, d), a read-only copy."""
+        return _frozen(self._X[: self._n])
+
+    @property
+    def targets(self) -> np.ndarray:
+        """Training targets, shape (N, p + 1): theta (p columns) then kappa."""
+        return _frozen(self._Y[: self._n])
+
+    @property
+    def locality_radius(self) -> float:
+        """Support radius c [u]: M(x) == I if x is at least this far from all inputs."""
+        return self._c
+
+    @property
+    def identity_radius(self) -> float:
+        """M(x) == I for every x within this distance [u] of the attractor."""
+        return self._r_id
+
+    @property
+    def hyperparameters(self) -> Hyperparameters:
+        """The current settings."""
+        return Hyperparameters(
+            lengthscale=self._l,
+            signal_var=self._sf2,
+            noise_var=self._sn2,
+            angle_tol=self._sel["angle_tol"],
+            speed_tol=self._sel["speed_tol"],
+            min_attractor_distance=self._r0,
+            identity_radius=self._r_id,
+            kappa_floor=self._floor,
+            kappa_max=self._kmax,
+            max_speed=self._max_speed,
+        )
+
+    def _set_kernel(self, lengthscale: float, signal_var: float, noise_var: float) -> None:
+        self._l = positive_scalar(lengthscale, "lengthscale")
+        self._sf2 = positive_scalar(signal_var, "signal_var")
+        self._sn2 = positive_scalar(noise_var, "noise_var")
+        self._c = self._l * math.sqrt(self._m * (self._m + 1))
+        self._inv_c = 1.0 / self._c
+
+    def set_hyperparameters(
+        self,
+        *,
+        lengthscale: float | None = None,
+        signal_var: float | None = None,
+        noise_var: float | None = None,
+        angle_tol: float | None = None,
+        speed_tol: float | None = None,
+    ) -> None:
+        """Change settings; kernel changes refactorise the kept data at once.
+
+        Arguments left None keep their value (``speed_tol`` cannot be switched off
+        here; build a new model for that).
+        """
+        old = (self._l, self._sf2, self._sn2)
+        self._set_kernel(
+            old[0] if lengthscale is None else lengthscale,
+            old[1] if signal_var is None else signal_var,
+            old[2] if noise_var is None else noise_var,
+        )
+        if angle_tol is not None:
+            self._sel["angle_tol"] = positive_scalar(angle_tol, "angle_tol", allow_zero=True)
+        if speed_tol is not None:
+            self._sel["speed_tol"] = positive_scalar(speed_tol, "speed_tol", allow_zero=True)
+        if (self._l, self._sf2, self._sn2) != old and self._n:
+            self._refactorise()
+
+    # ------------------------------------------------------------------ kernel
+    def _kernel_from_r2(self, r2: np.ndarray) -> np.ndarray:
+        """Wendland kernel values from squared distances (any shape)."""
+        np.maximum(r2, 0.0, out=r2)
+        t = np.sqrt(r2, out=r2)
+        t *= -self._inv_c
+        t += 1.0
+        np.maximum(t, 0.0, out=t)  # t = (1 - r/c)_+
+        m = self._m
+        k = (m + 1.0) - m * t  # m r/c + 1
+        k *= t**m
+        k *= self._sf2
+        return k
+
+    def _kernel_matrix(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        r2 = (
+            np.einsum("ij,ij->i", A, A)[:, None]
+            + np.einsum("ij,ij->i", B, B)[None, :]
+            - 2.0 * (A @ B.T)
+        )
+        return self._kernel_from_r2(r2)
+
+    # ------------------------------------------------------------------ training
+    def _targets(self, X: np.ndarray, Xdot: np.ndarray, unwrap: bool) -> tuple[np.ndarray, ...]:
+        """Valid rows and their targets (theta..., kappa) for pairs (X, Xdot)."""
+        F = self._f.velocity_batch(X)
+        nf = np.linalg.norm(F, axis=1)
+        nv = np.linalg.norm(Xdot, axis=1)
+        dist = np.linalg.norm(X - self._f.attractor, axis=1)
+        valid = (nf > MIN_SPEED) & (nv > MIN_SPEED) & (dist >= self._r0) & np.isfinite(nf)
+        idx = np.flatnonzero(valid)
+        F, V = F[idx], Xdot[idx]
+        kappa = np.clip(nv[idx] / nf[idx] - 1.0, self._floor, self._kmax)
+        if self._dim == 2:
+            cross = F[:, 0] * V[:, 1] - F[:, 1] * V[:, 0]
+            dot = np.einsum("ij,ij->i", F, V)
+            phi = np.arctan2(cross, dot)
+            phi[phi == -math.pi] = math.pi
+            if unwrap:
+                phi = rotations.unwrap_from_end(phi)
+            theta = phi[:, None]
+        else:
+            theta = np.array([rotations.minimal_rotation(a, b) for a, b in zip(F, V, strict=True)])
+            theta = theta.reshape(len(idx), self._p)
+        return idx, np.column_stack([theta, kappa])
+
+    def add_demonstration(self, X: np.ndarray, Xdot: np.ndarray) -> int:
+        """Add a demonstration with the sparse, in-order data selection of LMDS.
+
+        Pairs are inspected in order. Pairs with no direction (|f(x)| or
+        |xdot| <= ``MIN_SPEED``) or within ``min_attractor_distance`` of x* are
+        skipped. A pair is kept when the model built from the points kept so far
+        mispredicts it: rotation error (norm of the parameter difference) above
+        ``angle_tol``, or kappa error above ``speed_tol``. The first pair of an
+        empty model is always kept. In 2-D the angles along the demonstration
+        are unwrapped backwards from its last valid pair (nearest the attractor),
+        see :func:`lmds.rotations.unwrap_from_end`.
+
+        Args:
+            X: positions, shape (N, d) [u].
+            Xdot: demonstrated velocities, shape (N, d) [u/s].
+
+        Returns:
+            The number of pairs kept.
+        """
+        X, Xdot = self._check_pairs(X, Xdot)
+        idx, Y = self._targets(X, Xdot, unwrap=True)
+        C = len(idx)
+        if C == 0:
+            return 0
+        Xc = X[idx]
+        atol = self._sel["angle_tol"]
+        stol = self._sel["speed_tol"]
+        p = self._p
+        n0 = self._n
+        # W[r, c] = (L^-1 k(X_kept, x_c))[r]: the triangular solves of every candidate
+        # against the kept points. Appending a point adds one row to W and leaves
+        # the others unchanged, so the predictions of the remaining candidates
+        # (W^T z) are updated in O(C) per kept point, and a skipped point costs
+        # nothing: the decisions are those of the one-at-a-time selection.
+        W = np.empty((n0 + C, C))
+        if n0:
+            K0 = self._kernel_matrix(self._X[:n0], Xc)
+            W[:n0] = solve_triangular(self._L[:n0, :n0], K0, lower=True, check_finite=False)
+            preds = W[:n0].T @ self._z[:n0]
+        else:
+            preds = np.zeros((C, p + 1))
+        kept = 0
+        start = 0
+        while start < C:
+            if self._n == 0:
+                j = 0
+            else:
+                dth = preds[start:, :p] - Y[start:, :p]
+                err = np.abs(dth[:, 0]) if p == 1 else np.sqrt(np.einsum("ij,ij->i", dth, dth))
+                bad = err > atol
+                if stol is not None:
+                    bad |= np.abs(preds[start:, p] - Y[start:, p]) > stol
+                if not bad.any():
+                    break
+                j = start + int(np.argmax(bad))
+            n = self._n
+            lv = W[:n, j].copy()
+            diag, znew = self._append(Xc[j], Y[j], lv)
+            kept += 1
+            rest = slice(j + 1, C)
+            if j + 1 < C:
+                r2 = np.sum((Xc[rest] - Xc[j]) ** 2, axis=1)
+                wnew = (self._kernel_from_r2(r2) - lv @ W[:n, rest]) / diag
+                W[n, rest] = wnew
+                preds[rest] += wnew[:, None] * znew[None, :]
+            start = j + 1
+        self._update_alpha()
+        return kept
+
+    def add_points(self, X: np.ndarray, Xdot: np.ndarray) -> int:
+        """Add every valid pair without selection (no 2-D unwrapping; angles in (-pi, pi]).
+
+        Pairs with no direction or within ``min_attractor_distance`` of x* are
+        skipped, as in :meth:`add_demonstration`.
+
+        Args:
+            X: positions, shape (N, d) [u].
+            Xdot: velocities, shape (N, d) [u/s].
+
+        Returns:
+            The number of pairs added.
+        """
+        X, Xdot = self._check_pairs(X, Xdot)
+        idx, Y = self._targets(X, Xdot, unwrap=False)
+        for j, i in enumerate(idx):
+            n = self._n
+            if n == 0:
+                lv = np.empty(0)
+            else:
+                lv = solve_triangular(
+                    self._L[:n, :n], self._kvec(X[i]), lower=True, check_finite=False
+                )
+            self._append(X[i], Y[j], lv)
+        self._update_alpha()
+        return len(idx)
+
+    def clear(self) -> None:
+        """Forget all training data (M == I everywhere)."""
+        self._n = 0
+        self._alpha = np.zeros((0, self._p + 1))
+
+    def _check_pairs(self, X: np.ndarray, Xdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        X = as_points(X, self._dim, "X")
+        Xdot = as_points(Xdot, self._dim, "Xdot")
+        if X.shape[0] != Xdot.shape[0]:
+            raise InvalidInputError(
+                f"X and Xdot must have the same number of rows, got {X.shape[0]} and {Xdot.shape[0]}"
+            )
+        return X, Xdot
+
+    def _kvec(self, x: np.ndarray) -> np.ndarray:
+        n = self._n
+        Xn = self._X[:n]
+        r2 = self._sqn[:n] - 2.0 * (Xn @ x)
+        r2 += float(x @ x)
+        return self._kernel_from_r2(r2)
+
+    def _grow(self) -> None:
+        cap = 2 * self._X.shape[0]
+        n = self._n
+        for name in ("_X", "_Y", "_z"):
+            old = getattr(self, name)
+            new = np.empty((cap, old.shape[1]))
+            new[:n] = old[:n]
+            setattr(self, name, new)
+        L = np.zeros((cap, cap))
+        L[:n, :n] = self._L[:n, :n]
+        self._L = L
+        sqn = np.empty(cap)
+        sqn[:n] = self._sqn[:n]
+        self._sqn = sqn
+
+    def _append(self, x: np.ndarray, y: np.ndarray, lv: np.ndarray) -> tuple[float, np.ndarray]:
+        """Rank-one Cholesky append of (x, y); ``lv = L^-1 k(x)`` over the kept points."""
+        n = self._n
+        if n == self._X.shape[0]:
+            self._grow()
+        d2 = self._sf2 + self._sn2 - float(lv @ lv)
+        diag = math.sqrt(max(d2, 1e-12 * self._sn2))
+        self._X[n] = x
+        self._sqn[n] = float(x @ x)
+        self._Y[n] = y
+        self._L[n, :n] = lv
+        self._L[n, n] = diag
+        self._z[n] = (y - lv @ self._z[:n]) / diag
+        self._n = n + 1
+        return diag, self._z[n]
+
+    def _update_alpha(self) -> None:
+        n = self._n
+        if n == 0:
+            self._alpha = np.zeros((0, self._p + 1))
+            return
+        # Weights of the posterior mean, with sigma_f^2 kept inside the kernel.
+        self._alpha = solve_triangular(
+            self._L[:n, :n], self._z[:n], lower=True, trans="T", check_finite=False
+        )
+
+    def _refactorise(self) -> None:
+        n = self._n
+        Xn = self._X[:n]
+        K = self._kernel_matrix(Xn, Xn)
+        K[np.diag_indices(n)] = self._sf2 + self._sn2
+        L, _ = cho_factor(K, lower=True, check_finite=False)
+        self._L[:n, :n] = np.tril(L)
+        self._z[:n] = solve_triangular(self._L[:n, :n], self._Y[:n], lower=True)
+        self._update_alpha()
+
+    # ------------------------------------------------------------------ queries
+    def _floor_map(self, k: float) -> float:
+        lo = self._floor + self._band
+        if k >= lo:
+            return k
+        return self._floor + self._band * math.exp((k - lo) / self._band)
+
+    def _blend(self, dist: float) -> float:
+        if dist >= self._r0:
+            return 1.0
+        if dist <= self._r_id:
+            return 0.0
+        t = (dist - self._r_id) / (self._r0 - self._r_id)
+        return t * t * t * (t * (6.0 * t - 15.0) + 10.0)
+
+    def _raw(self, x: np.ndarray) -> np.ndarray | None:
+        """Raw GP means at x (theta..., kappa), or None where every kernel value is 0."""
+        n = self._n
+        if n == 0:
+            return None
+        k = self._kvec(x)
+        if not k.any():
+            return None
+        return k @ self._alpha
+
+    def _params(self, x: np.ndarray) -> tuple[np.ndarray, float] | None:
+        raw = self._raw(x)
+        if raw is None:
+            return None
+        e = x - self._f.attractor
+        b = self._blend(math.sqrt(float(e @ e)))
+        if b == 0.0:
+            return None
+        kappa = b * self._floor_map(float(raw[self._p]))
+        return raw[: self._p] * b, kappa
+
+    def parameters(self, x: np.ndarray) -> ModulationParameters:
+        """theta(x) and kappa(x) of the modulation at one point x, shape (d,) [u]."""
+        x = as_point(x, self._dim)
+        params = self._params(x)
+        if params is None:
+            return ModulationParameters(np.zeros(self._p), 0.0)
+        return ModulationParameters(params[0].copy(), params[1])
+
+    def modulation(self, x: np.ndarray) -> np.ndarray:
+        """The modulation matrix M(x) = (1 + kappa) R(theta), shape (d, d)."""
+        x = as_point(x, self._dim)
+        params = self._params(x)
+        if params is None:
+            return np.eye(self._dim)
+        theta, kappa = params
+        return (1.0 + kappa) * rotations.rotation_matrix(theta, self._dim)
+
+    def velocity(self, x: np.ndarray) -> np.ndarray:
+        """g(x) = M(x) f(x), shape (d,), at one position x of shape (d,) [u]."""
+        x = as_point(x, self._dim)
+        f = self._f._velocity(x)
+        params = self._params(x)
+        if params is not None:
+            theta, kappa = params
+            s = 1.0 + kappa
+            if self._dim == 2:
+                c, sn = math.cos(theta[0]), math.sin(theta[0])
+                f = np.array([s * (c * f[0] - sn * f[1]), s * (sn * f[0] + c * f[1])])
+            else:
+                f = s * (rotations.rotation_matrix(theta, self._dim) @ f)
+        return self._cap(f)
+
+    def _cap(self, v: np.ndarray) -> np.ndarray:
+        if self._max_speed is None:
+            return v
+        n = math.sqrt(float(v @ v))
+        return v * (self._max_speed / n) if n > self._max_speed else v
+
+    def parameters_batch(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """theta and kappa at many points.
+
+        Args:
+            X: positions, shape (N, d) [u].
+
+        Returns:
+            theta, shape (N, p) [rad], and kappa, shape (N,).
+        """
+        X = as_points(X, self._dim)
+        return self._params_batch(X)
+
+    def _params_batch(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        N = X.shape[0]
+        out = np.zeros((N, self._p + 1))
+        n = self._n
+        if n:
+            Xn, sqn = self._X[:n], self._sqn[:n]
+            for s in range(0, N, _QUERY_CHUNK):
+                Q = X[s : s + _QUERY_CHUNK]
+                r2 = Q @ Xn.T
+                r2 *= -2.0
+                r2 += sqn[None, :]
+                r2 += np.einsum("ij,ij->i", Q, Q)[:, None]
+                out[s : s + _QUERY_CHUNK] = self._kernel_from_r2(r2) @ self._alpha
+        kappa = out[:, self._p]
+        lo = self._floor + self._band
+        low = kappa < lo
+        kappa[low] = self._floor + self._band * np.exp((kappa[low] - lo) / self._band)
+        dist = np.linalg.norm(X - self._f.attractor, axis=1)
+        if self._r0 > 0:
+            t = np.clip((dist - self._r_id) / max(self._r0 - self._r_id, 1e-300), 0.0, 1.0)
+            b = t * t * t * (t * (6.0 * t - 15.0) + 10.0)
+            b[dist >= self._r0] = 1.0
+            b[dist <= self._r_id] = 0.0
+            out *= b[:, None]
+        return out[:, : self._p], out[:, self._p].copy()
+
+    def velocity_batch(self, X: np.ndarray) -> np.ndarray:
+        """g(X), shape (N, d), at positions X of shape (N, d) [u]."""
+        X = as_points(X, self._dim)
+        F = self._f._velocity_batch(X)
+        theta, kappa = self._params_batch(X)
+        V = rotations.rotate_batch(theta, F) * (1.0 + kappa)[:, None]
+        if self._max_speed is not None:
+            nv = np.linalg.norm(V, axis=1)
+            V *= np.minimum(1.0, self._max_speed / np.maximum(nv, 1e-300))[:, None]
+        return V
+
+    # ------------------------------------------------------------------ persistence
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write the model to ``path`` (.npz, format version 1), atomically.
+
+        The file holds the original dynamics, the settings and the exact state
+        (training data, Cholesky factor, weights), so :meth:`load` reproduces the
+        model bit for bit.
+        """
+        n = self._n
+        meta = {
+            "format": _FORMAT_NAME,
+            "version": FORMAT_VERSION,
+            "original": self._f.to_dict(),
+            "hyperparameters": self.hyperparameters._asdict(),
+        }
+        buf = io.BytesIO()
+        np.savez(
+            buf,
+            meta=np.array(json.dumps(meta)),
+            X=self._X[:n],
+            Y=self._Y[:n],
+            L=self._L[:n, :n],
+            z=self._z[:n],
+            alpha=self._alpha,
+        )
+        _atomic_write(Path(path), buf.getvalue())
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> GPMDS:
+        """Read a model written by :meth:`save`; raises ModelFormatError if malformed."""
+        try:
+            with np.load(path, allow_pickle=False) as f:
+                arrays = {k: f[k] for k in f.files}
+        except (OSError, ValueError) as exc:
+            raise ModelFormatError(f"cannot read GP-MDS model from {path}: {exc}") from exc
+        try:
+            meta = json.loads(str(arrays["meta"]))
+            if meta.get("format") != _FORMAT_NAME:
+                raise ModelFormatError(f"{path} is not a GP-MDS model file")
+            if meta.get("version") != FORMAT_VERSION:
+                raise ModelFormatError(
+                    f"{path} has format version {meta.get('version')}; this library reads "
+                    f"version {FORMAT_VERSION}"
+                )
+            hp = dict(meta["hyperparameters"])
+            model = cls(ds_from_dict(meta["original"]), **hp)
+            X, Y, L, z, alpha = (arrays[k] for k in ("X", "Y", "L", "z", "alpha"))
+        except KeyError as exc:
+            raise ModelFormatError(f"{path} lacks the entry {exc}") from exc
+        n, d, q = X.shape[0], model._dim, model._p + 1
+        shapes = {"X": (n, d), "Y": (n, q), "L": (n, n), "z": (n, q), "alpha": (n, q)}
+        for name, arr in zip(shapes, (X, Y, L, z, alpha), strict=True):
+            if arr.shape != shapes[name]:
+                raise ModelFormatError(f"{path}: {name} has shape {arr.shape}, expected {shapes[name]}")
+        cap = max(64, n)
+        model._X = np.empty((cap, d))
+        model._Y = np.empty((cap, q))
+        model._z = np.empty((cap, q))
+        model._L = np.zeros((cap, cap))
+        model._sqn = np.empty(cap)
+        model._X[:n], model._Y[:n], model._z[:n], model._L[:n, :n] = X, Y, z, L
+        model._sqn[:n] = np.einsum("ij,ij->i", X, X) if n else 0.0
+        model._alpha = alpha.copy()
+        model._n = n
+        return model
+
+    def __repr__(self) -> str:
+        return (
+            f"GPMDS(original={self._f!r}, n_points={self._n}, lengthscale={self._l}, "
+            f"locality_radius={self._c:.4g})"
+        )
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    out = a.copy()
+    out.setflags(write=False)
+    return out
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    """Write bytes to ``path`` through a temporary file in the same folder and a rename."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
