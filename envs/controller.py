@@ -40,6 +40,7 @@ The controller works on any ``mujoco.MjModel`` holding the arm; names are passed
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from ctypes import c_int
@@ -51,6 +52,7 @@ import mink
 import mujoco
 import numpy as np
 import numpy.typing as npt
+import pinocchio
 
 from envs.exceptions import ConfigError, InvalidCommandError, UnknownNameError
 
@@ -66,6 +68,12 @@ MODES = ("position", "torque")
 
 _IK_BACKENDS = ("box", "mink")
 _NO_BOUND = 1e30  # DAQP's "no bound".
+_DEFAULT_VMAX = 2.0  # [rad/s], when neither the config nor the arm gives limits
+_IDENTITY_QUAT = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+def _norm3(x: np.ndarray) -> float:
+    return math.sqrt(float(x @ x))
 
 
 def _per_joint(name: str, value: float | tuple[float, ...], n: int) -> np.ndarray:
@@ -97,7 +105,9 @@ class ControllerConfig:
             docs.
         frame_lm_damping: FrameTask Levenberg-Marquardt damping (unitless), active
             only when the frame error is large (unreachable targets).
-        max_joint_velocity: VelocityLimit in [rad/s].
+        max_joint_velocity: VelocityLimit in [rad/s]. None: the arm's velocity limits
+            (``velocity_limits`` argument of the controller, e.g. ``ArmSpec``), or
+            2 rad/s when none are given.
         limit_gain: ConfigurationLimit gain in (0, 1].
         limit_margin: Distance kept from the joint limits in [rad].
         max_lead: How far the reference position may run ahead of the actual end
@@ -143,7 +153,7 @@ class ControllerConfig:
     orientation_cost: float = 1.0
     posture_cost: float = 1e-3
     frame_lm_damping: float = 1.0
-    max_joint_velocity: float | tuple[float, ...] = 2.0
+    max_joint_velocity: float | tuple[float, ...] | None = None
     limit_gain: float = 0.95
     limit_margin: float = 0.01
     max_lead: float = 0.02
@@ -210,13 +220,13 @@ class ControllerConfig:
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
                 raise ConfigError(f"{name} must be a non-negative finite number; got {value!r}")
-        per_joint = ["max_joint_velocity"]
+        per_joint = [] if self.max_joint_velocity is None else ["max_joint_velocity"]
         per_joint += [n for n in ("position_kp", "position_kv") if getattr(self, n) is not None]
         for name in per_joint:
             arr = np.asarray(getattr(self, name), dtype=float)
             if arr.ndim > 1 or not np.all(np.isfinite(arr)) or np.any(arr < 0):
                 raise ConfigError(f"{name} must be non-negative and finite; got {arr!r}")
-        if np.any(np.asarray(self.max_joint_velocity) <= 0):
+        if self.max_joint_velocity is not None and np.any(np.asarray(self.max_joint_velocity) <= 0):
             raise ConfigError("max_joint_velocity must be positive")
         if self.position_kp is not None and np.any(np.asarray(self.position_kp) <= 0):
             raise ConfigError("position_kp must be positive")
@@ -228,8 +238,9 @@ class ControllerConfig:
         names = {f.name for f in fields(self)}
         unknown = sorted(set(changes) - names)
         if unknown:
+            available = ", ".join(sorted(names))
             raise ConfigError(
-                f"unknown ControllerConfig field(s) {unknown}; available: {', '.join(sorted(names))}"
+                f"unknown ControllerConfig field(s) {unknown}; available: {available}"
             )
         values = {f.name: getattr(self, f.name) for f in fields(self)}
         values.update(changes)
@@ -296,6 +307,63 @@ def _mat_to_quat(xmat: np.ndarray, out: np.ndarray) -> np.ndarray:
     return out
 
 
+class _ObstacleAvoidanceLimit(mink.CollisionAvoidanceLimit):
+    """mink's collision avoidance between arm geoms and obstacle geoms, with a tighter
+    broadphase.
+
+    mink's own broadphase compares bounding spheres, which for a table top (a 1.2 m box)
+    keeps every pair. Here each pair is culled when the arm geom's bounding sphere is
+    farther than the detection distance from the obstacle's bounding box (in the
+    obstacle's frame): a valid lower bound of the true distance, so the constraint is
+    the same as mink's unfiltered one. The constraint rows, bounds and normal Jacobians
+    are mink's (:meth:`mink.CollisionAvoidanceLimit.compute_qp_inequalities`).
+    """
+
+    def __init__(
+        self, model: mujoco.MjModel, arm: Sequence[int], obstacles: Sequence[int], **kwargs: Any
+    ) -> None:
+        super().__init__(model, geom_pairs=[(list(arm), list(obstacles))], **kwargs)
+        # mink builds the pairs through a set; sort them so the constraint rows, and
+        # hence the solution, never depend on hashing order.
+        self.geom_id_pairs = sorted(self.geom_id_pairs)
+        self.max_num_contacts = len(self.geom_id_pairs)
+        self.broadphase = True
+        self.broadphase_min_pairs = 0
+        obstacle_set = set(int(g) for g in obstacles)
+        pairs = np.array(self.geom_id_pairs, dtype=int).reshape(-1, 2)
+        first_is_obstacle = np.array([int(a) in obstacle_set for a, _ in pairs], dtype=bool)
+        self._obs = np.where(first_is_obstacle, pairs[:, 0], pairs[:, 1])
+        self._arm = np.where(first_is_obstacle, pairs[:, 1], pairs[:, 0])
+        unbounded = np.isin(
+            model.geom_type[self._obs],
+            [int(mujoco.mjtGeom.mjGEOM_PLANE), int(mujoco.mjtGeom.mjGEOM_HFIELD)],
+        )
+        self._always = np.nonzero(unbounded)[0]
+        self._tested = np.nonzero(~unbounded)[0]
+        t = self._tested
+        self._t_obs = self._obs[t]
+        self._t_arm = self._arm[t]
+        self._aabb_center = model.geom_aabb[self._t_obs, :3].copy()
+        self._aabb_half = model.geom_aabb[self._t_obs, 3:].copy()
+        self._reach = (model.geom_rbound[self._t_arm] + self.collision_detection_distance) ** 2
+
+    def _broadphase_survivors(self, data: mujoco.MjData) -> np.ndarray:
+        if self._tested.size == 0:
+            return self._always
+        offset = data.geom_xpos[self._t_arm] - data.geom_xpos[self._t_obs]
+        rot = data.geom_xmat[self._t_obs].reshape(-1, 3, 3)
+        local = np.matmul(offset[:, None, :], rot)[:, 0, :]  # R^T (c_arm - c_obs)
+        local -= self._aabb_center
+        np.abs(local, out=local)
+        local -= self._aabb_half
+        np.maximum(local, 0.0, out=local)
+        dist2 = np.einsum("ni,ni->n", local, local)
+        near = self._tested[dist2 <= self._reach]
+        if self._always.size:
+            return np.concatenate([self._always, near])
+        return near
+
+
 class CartesianVelocityController:
     """Turns end-effector velocity commands into joint commands (mink differential IK).
 
@@ -338,6 +406,8 @@ class CartesianVelocityController:
             provides the bias compensation (else MuJoCo's ``qfrc_bias`` is used).
         torque_limits: Motor torque limits in ``"torque"`` mode, shape (7,),
             [N m]. Default: the actuators' ``forcerange`` (must then be set).
+        velocity_limits: The joints' speed limits, shape (7,), [rad/s], used by the
+            VelocityLimit unless ``config.max_joint_velocity`` is set.
         config: Controller settings.
 
     Raises:
@@ -359,6 +429,7 @@ class CartesianVelocityController:
         arm_geoms: Sequence[str] | None = None,
         pinocchio_model: Any | None = None,
         torque_limits: npt.ArrayLike | None = None,
+        velocity_limits: npt.ArrayLike | None = None,
         config: ControllerConfig | None = None,
     ) -> None:
         self.config = cfg = config if config is not None else ControllerConfig()
@@ -377,7 +448,7 @@ class CartesianVelocityController:
         self._jnt_ids = np.array(
             [self._name2id(mujoco.mjtObj.mjOBJ_JOINT, j, "joint") for j in joint_names]
         )
-        for j, jid in zip(joint_names, self._jnt_ids):
+        for j, jid in zip(joint_names, self._jnt_ids, strict=True):
             if int(model.jnt_type[jid]) not in (
                 int(mujoco.mjtJoint.mjJNT_HINGE),
                 int(mujoco.mjtJoint.mjJNT_SLIDE),
@@ -388,7 +459,7 @@ class CartesianVelocityController:
         self._act_ids = np.array(
             [self._name2id(mujoco.mjtObj.mjOBJ_ACTUATOR, a, "actuator") for a in actuator_names]
         )
-        for a, aid, jid in zip(actuator_names, self._act_ids, self._jnt_ids):
+        for a, aid, jid in zip(actuator_names, self._act_ids, self._jnt_ids, strict=True):
             if int(model.actuator_trntype[aid]) != int(mujoco.mjtTrn.mjTRN_JOINT) or int(
                 model.actuator_trnid[aid, 0]
             ) != int(jid):
@@ -435,9 +506,17 @@ class CartesianVelocityController:
         self._config_limit = mink.ConfigurationLimit(
             model, gain=cfg.limit_gain, min_distance_from_limits=cfg.limit_margin
         )
-        vmax = _per_joint("max_joint_velocity", cfg.max_joint_velocity, n)
+        if cfg.max_joint_velocity is not None:
+            vmax = _per_joint("max_joint_velocity", cfg.max_joint_velocity, n)
+        elif velocity_limits is not None:
+            vmax = np.asarray(velocity_limits, dtype=float)
+            if vmax.shape != (n,) or not np.all(np.isfinite(vmax)) or np.any(vmax <= 0):
+                raise ConfigError(f"velocity_limits must be positive with shape ({n},)")
+        else:
+            vmax = np.full(n, _DEFAULT_VMAX)
+        self.velocity_limits = vmax.copy()
         self._velocity_limit = mink.VelocityLimit(
-            model, {j: float(v) for j, v in zip(joint_names, vmax)}
+            model, {j: float(v) for j, v in zip(joint_names, vmax, strict=True)}
         )
         self._collision_limit = self._make_collision_limit(obstacle_geoms, arm_geoms)
         self._tasks = [self._frame_task, self._posture_task]
@@ -463,12 +542,20 @@ class CartesianVelocityController:
         self._no_rows = np.zeros((0, nv))
         self._sense = np.zeros(nv, dtype=c_int)
         self._dq = np.zeros(nv)
+        self._damping = 1e-12  # mink.solve_ik's default Levenberg-Marquardt damping
         self._posture_diag = np.zeros(nv)
         self._frozen = np.ones(nv, dtype=bool)
         self._frozen[self._vadr] = False
         self._posture_diag[:] = 1.0  # frozen dofs: any positive curvature (dq = 0 there)
         self._posture_diag[self._vadr] = cfg.posture_cost**2
-        self._damping = 1e-12
+        self._posture_c_scale = cfg.posture_cost**2 * self._posture_task.gain
+        self._eye = np.eye(nv)
+        self._posture_hessian = np.diag(self._posture_diag + self._damping)
+        self._posture_target_arm = self.home_q.copy()
+        self._lo_arm = np.zeros(n)
+        self._hi_arm = np.zeros(n)
+        self._neg_vmax_dt = -self._vmax_dt
+        self._cos_half_lead = math.cos(0.5 * cfg.max_lead_angle)
 
         # Gains.
         self._torque_kp = cfg.torque_bandwidth**2
@@ -489,10 +576,57 @@ class CartesianVelocityController:
         self._tmp_quat = np.empty(4)
         self._tmp_quat2 = np.empty(4)
         self._tmp_quat3 = np.empty(4)
+        self._p_prev = np.zeros(3)
+        self._quat_prev = np.zeros(4)
         self._tmp_vec = np.empty(3)
         self._reset_done = False
 
     # ------------------------------------------------------------------ setup
+
+    @classmethod
+    def from_scene(
+        cls,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        names: Any,
+        *,
+        config: ControllerConfig | None = None,
+        avoid: Sequence[str] | None = None,
+    ) -> CartesianVelocityController:
+        """Build the controller for a scene composed by :func:`envs.scene.build_scene`.
+
+        Takes the prefixed names, the arm's home pose, velocity limits and pinocchio
+        model (placed at the scene's base pose) from the arm's spec.
+
+        Args:
+            model: The compiled scene.
+            data: Its data.
+            names: The scene's :class:`envs.scene.SceneNames`.
+            config: Controller settings.
+            avoid: Geoms to keep away from. Default: the table and the obstacles (not
+                the polishing surface, which the tool must touch).
+
+        Returns:
+            The controller (call :meth:`reset` before stepping).
+        """
+        from envs.arms import arm_spec, pinocchio_model  # (lazy: arms imports pinocchio models)
+
+        spec = arm_spec(names.arm)
+        if avoid is None:
+            avoid = tuple(names.table_geoms) + tuple(names.obstacle_geoms)
+        return cls(
+            model,
+            data,
+            joint_names=names.joints,
+            actuator_names=names.actuators,
+            site_name=names.site,
+            home_q=spec.home_q,
+            obstacle_geoms=avoid,
+            arm_geoms=names.arm_collision_geoms,
+            pinocchio_model=pinocchio_model(names.arm, base_pose=names.base_pose),
+            velocity_limits=spec.velocity_limits,
+            config=config,
+        )
 
     def _name2id(self, obj: mujoco.mjtObj, name: str, kind: str) -> int:
         idx = mujoco.mj_name2id(self.model, obj, name)
@@ -568,6 +702,7 @@ class CartesianVelocityController:
             # transmission; with gear 1 (the convention) this is the servo law above.
             self._kp = kp_model.copy()
             self._kv = -model.actuator_biasprm[ids, 2].copy()
+            self._kv_over_kp = self._kv / self._kp
             self._ctrl_lo = np.where(
                 model.actuator_ctrllimited[ids].astype(bool),
                 model.actuator_ctrlrange[ids, 0],
@@ -634,19 +769,14 @@ class CartesianVelocityController:
         if not arm:
             raise ConfigError("collision avoidance needs arm geoms; none collide in this model")
         cfg = self.config
-        limit = mink.CollisionAvoidanceLimit(
+        limit = _ObstacleAvoidanceLimit(
             model,
-            geom_pairs=[(arm, obstacles)],
+            arm,
+            obstacles,
             gain=cfg.collision_gain,
             minimum_distance_from_collisions=cfg.collision_min_distance,
             collision_detection_distance=cfg.collision_detection_distance,
         )
-        # mink builds the pairs through a set; sort them so the constraint rows, and
-        # hence the solution, do not depend on hashing order.
-        limit.geom_id_pairs = sorted(limit.geom_id_pairs)
-        limit.max_num_contacts = len(limit.geom_id_pairs)
-        limit.broadphase_min_pairs = 0
-        limit._init_broadphase(model)
         return limit
 
     # ------------------------------------------------------------------ API
@@ -728,7 +858,9 @@ class CartesianVelocityController:
         self._qdd_ref[:] = 0.0
         self._q_ref_prev[:] = conf_q[self._qadr]
         if self.config.mode == "position":
-            self._write_position_ctrl(conf_q[self._qadr])
+            self.data.ctrl[self._act_ids] = np.clip(
+                conf_q[self._qadr], self._ctrl_lo, self._ctrl_hi
+            )
         self._reset_done = True
 
     def step(
@@ -752,21 +884,22 @@ class CartesianVelocityController:
             RuntimeError: :meth:`reset` was not called first.
         """
         v = _check_vector(linear_velocity, "linear_velocity")
-        w = (
-            self._zero3
-            if angular_velocity is None
-            else _check_vector(angular_velocity, "angular_velocity")
-        )
+        if angular_velocity is None:
+            w = self._zero3
+        else:
+            w = _check_vector(angular_velocity, "angular_velocity")
         if not self._reset_done:
             raise RuntimeError("call reset() before step()")
         cfg, dt = self.config, self._dt
+        sid = self._site_id
 
         # 1. Integrate the desired pose and bound its lead over the actual pose.
-        self._p_cmd += v * dt
-        self._p_ref += v * dt
+        step_p = v * dt
+        self._p_cmd += step_p
+        self._p_ref += step_p
         if angular_velocity is not None:
             dquat = self._tmp_quat
-            dquat[:] = (1.0, 0.0, 0.0, 0.0)
+            dquat[:] = _IDENTITY_QUAT
             mujoco.mju_quatIntegrate(dquat, w, dt)
             mujoco.mju_mulQuat(self._tmp_quat2, dquat, self._quat_ref)
             mujoco.mju_normalize4(self._tmp_quat2)
@@ -784,23 +917,28 @@ class CartesianVelocityController:
         q_prev = self._q_ref_prev
         q_prev[:] = conf.data.qpos[self._qadr]
         conf.integrate_inplace(dq, 1.0)
-        qd_ref = dq[self._vadr] / dt
-        self._qdd_ref[:] = (qd_ref - self._qd_ref) / dt
+        qd_ref = dq[self._vadr]
+        qd_ref /= dt
+        np.subtract(qd_ref, self._qd_ref, out=self._qdd_ref)
+        self._qdd_ref /= dt
         self._qd_ref[:] = qd_ref
-        ik_residual = float(np.linalg.norm(conf.data.site_xpos[self._site_id] - self._p_ref))
-        ik_angle = self._angle_to_ref(conf.data.site_xmat[self._site_id])
+        ik_residual = _norm3(conf.data.site_xpos[sid] - self._p_ref)
+        ik_angle = self._angle_to_ref(conf.data.site_xmat[sid])
 
         # 3. Joint command and physics.
-        p_before = self._p_act.copy()
-        quat_before = self._quat_act.copy()
+        p_before, quat_before = self._p_prev, self._quat_prev
+        p_before[:] = self._p_act
+        quat_before[:] = self._quat_act
         self._actuate_and_step(q_prev)
 
         # 4. Measure.
         self._read_actual()
-        achieved_v = (self._p_act - p_before) / dt
-        achieved_w = self._angular_velocity(quat_before, self._quat_act, dt)
-        position_error = float(np.linalg.norm(self._p_ref - self._p_act))
-        orientation_error = self._angle_to_ref(self.data.site_xmat[self._site_id])
+        achieved_v = self._p_act - p_before
+        achieved_v /= dt
+        achieved_w = np.empty(3)
+        self._rotation_vector(self._quat_act, quat_before, achieved_w)
+        achieved_w /= dt
+        orientation_error = self._angle_to_ref(self.data.site_xmat[sid])
         saturated = (
             lead_clamped
             or solver_failed
@@ -808,20 +946,20 @@ class CartesianVelocityController:
             or ik_angle > cfg.saturation_angle_tolerance
         )
         return ControlStatus(
-            time=float(self.data.time),
-            commanded_velocity=v.copy(),
-            achieved_velocity=achieved_v,
-            commanded_angular_velocity=np.array(w, dtype=float),
-            achieved_angular_velocity=achieved_w,
-            velocity_error=float(np.linalg.norm(achieved_v - v)),
-            position_error=position_error,
-            orientation_error=orientation_error,
-            saturated=bool(saturated),
-            lead_clamped=lead_clamped,
-            ik_residual=ik_residual,
-            limit_active=limit_active,
-            solver_failed=solver_failed,
-            ik_time=ik_time,
+            float(self.data.time),
+            v.copy(),
+            achieved_v,
+            w.copy(),
+            achieved_w,
+            _norm3(achieved_v - v),
+            _norm3(self._p_ref - self._p_act),
+            orientation_error,
+            saturated,
+            lead_clamped,
+            ik_residual,
+            limit_active,
+            solver_failed,
+            ik_time,
         )
 
     # ------------------------------------------------------------------ internals
@@ -830,15 +968,17 @@ class CartesianVelocityController:
         """Bring the simulation's kinematics up to date and read the site pose."""
         mujoco.mj_kinematics(self.model, self.data)
         self._p_act[:] = self.data.site_xpos[self._site_id]
-        _mat_to_quat(self.data.site_xmat[self._site_id], self._quat_act)
+        mujoco.mju_mat2Quat(self._quat_act, self.data.site_xmat[self._site_id])
 
     def _angle_to_ref(self, xmat: np.ndarray) -> float:
+        """Angle between the desired orientation and a rotation matrix, in [rad]."""
         q = self._tmp_quat
-        _mat_to_quat(xmat, q)
-        return abs(self._rotation_vector(self._quat_ref, q, self._tmp_vec, norm_only=True))
+        mujoco.mju_mat2Quat(q, xmat)
+        dot = abs(float(q @ self._quat_ref))
+        return 2.0 * math.acos(dot) if dot < 1.0 else 0.0
 
     def _rotation_vector(
-        self, quat_to: np.ndarray, quat_from: np.ndarray, out: np.ndarray, norm_only: bool = False
+        self, quat_to: np.ndarray, quat_from: np.ndarray, out: np.ndarray
     ) -> float:
         """World-frame rotation vector r with exp(r) * R_from = R_to; returns |r|."""
         inv = self._tmp_quat2
@@ -846,29 +986,23 @@ class CartesianVelocityController:
         diff = self._tmp_quat3
         mujoco.mju_mulQuat(diff, quat_to, inv)
         mujoco.mju_quat2Vel(out, diff, 1.0)
-        return float(np.linalg.norm(out))
-
-    def _angular_velocity(
-        self, quat_from: np.ndarray, quat_to: np.ndarray, dt: float
-    ) -> np.ndarray:
-        out = np.empty(3)
-        self._rotation_vector(quat_to, quat_from, out)
-        return out / dt
+        return _norm3(out)
 
     def _clamp_lead(self) -> bool:
         cfg = self.config
         clamped = False
         d = self._p_ref - self._p_act
-        dist = float(np.linalg.norm(d))
+        dist = _norm3(d)
         if dist > cfg.max_lead:
-            self._p_ref[:] = self._p_act + d * (cfg.max_lead / dist)
+            d *= cfg.max_lead / dist
+            np.add(self._p_act, d, out=self._p_ref)
             clamped = True
-        r = self._tmp_vec
-        angle = self._rotation_vector(self._quat_ref, self._quat_act, r)
-        if angle > cfg.max_lead_angle:
-            r *= cfg.max_lead_angle / angle
-            dquat = np.empty(4)
-            mujoco.mju_axisAngle2Quat(dquat, r / cfg.max_lead_angle, cfg.max_lead_angle)
+        dot = abs(float(self._quat_ref @ self._quat_act))
+        if dot < self._cos_half_lead:  # angle > max_lead_angle
+            r = self._tmp_vec
+            angle = self._rotation_vector(self._quat_ref, self._quat_act, r)
+            dquat = self._tmp_quat
+            mujoco.mju_axisAngle2Quat(dquat, r / angle, cfg.max_lead_angle)
             mujoco.mju_mulQuat(self._quat_ref, dquat, self._quat_act)
             mujoco.mju_normalize4(self._quat_ref)
             clamped = True
@@ -887,72 +1021,81 @@ class CartesianVelocityController:
                     damping=self._damping,
                     limits=self._limits,
                 )
-                dq = v * dt
+                dq = self._dq
+                np.multiply(v, dt, out=dq)
                 dq[self._frozen] = 0.0
-                limit_active = self._limit_active(dq)
+                self._box_bounds(conf.data.qpos[self._qadr])
             else:
-                dq, limit_active = self._solve_box()
-        except (mink.NoSolutionFound, ValueError, np.linalg.LinAlgError):
-            dq, limit_active = None, False
-        if dq is None or not np.all(np.isfinite(dq)):
+                dq = self._solve_box()
+        except (mink.MinkError, ValueError, np.linalg.LinAlgError):
+            dq = None
+        if dq is None or not np.isfinite(dq).all():
             self._dq[:] = 0.0
             return self._dq, True, False
+        arm = dq[self._vadr]
+        limit_active = bool(
+            (arm <= self._lo_arm + 1e-9).any() or (arm >= self._hi_arm - 1e-9).any()
+        )
         return dq, False, limit_active
 
-    def _limit_active(self, dq: np.ndarray) -> bool:
-        a = self._vadr
-        return bool(np.any(dq[a] <= self._lo[a] + 1e-9) or np.any(dq[a] >= self._hi[a] - 1e-9))
+    def _box_bounds(self, q: np.ndarray) -> None:
+        """Joint position (ConfigurationLimit) and velocity (VelocityLimit) bounds on dq."""
+        lo, hi = self._lo_arm, self._hi_arm
+        gain = self._config_limit.gain
+        np.subtract(self._q_lower, q, out=lo)
+        lo *= gain
+        np.maximum(lo, self._neg_vmax_dt, out=lo)
+        np.subtract(self._q_upper, q, out=hi)
+        hi *= gain
+        np.minimum(hi, self._vmax_dt, out=hi)
+        np.minimum(lo, hi, out=lo)  # never an empty box (q_ref stays inside its range)
+        self._lo[self._vadr] = lo
+        self._hi[self._vadr] = hi
 
-    def _solve_box(self) -> tuple[np.ndarray | None, bool]:
+    def _solve_box(self) -> np.ndarray | None:
+        """The mink QP, solved by DAQP with the joint limits as simple bounds."""
         conf = self._conf
         nv = self._nv
-        # Objective: the FrameTask residual (mink computes error and Jacobian), plus
-        # the PostureTask, whose Jacobian is the identity (diagonal Hessian).
+        # FrameTask: mink computes its weighted error and Jacobian.
         W, e, mu = self._frame_task.compute_qp_residual(conf)
-        H, c = self._H, self._c
-        np.matmul(W.T, W, out=H)
-        np.matmul(e, W, out=c)
+        H = W.T @ W
+        c = e @ W
         np.negative(c, out=c)
-        _, pe, pmu = self._posture_task.compute_qp_residual(conf)
-        c -= pe * self._posture_task.cost
-        H.flat[:: nv + 1] += self._posture_diag + (self._damping + mu + pmu)
-        # Joint position and velocity limits as simple bounds on dq.
+        # PostureTask: Jacobian identity, error q - q_home (hinge and slide joints), so
+        # H += cost^2 I and c += cost^2 * gain * (q - q_home) on the arm dofs.
         q = conf.data.qpos[self._qadr]
-        lo, hi = self._lo, self._hi
-        gain = self._config_limit.gain
-        lo[self._vadr] = np.maximum(gain * (self._q_lower - q), -self._vmax_dt)
-        hi[self._vadr] = np.minimum(gain * (self._q_upper - q), self._vmax_dt)
-        np.minimum(lo, hi, out=lo)  # never an empty box (q_ref stays inside its range)
-        # Frozen (non-arm) dofs: lo = hi = 0.
-        rows, upper, lower, sense = self._no_rows, hi, lo, self._sense
-        if self._collision_limit is not None:
-            G, h = self._collision_limit.compute_qp_inequalities(conf, self._dt)
+        perr = q - self._posture_target_arm
+        perr *= self._posture_c_scale
+        c[self._vadr] += perr
+        H += self._posture_hessian
+        if mu:
+            H += mu * self._eye
+        self._box_bounds(q)
+        rows, upper, lower, sense = self._no_rows, self._hi, self._lo, self._sense
+        limit = self._collision_limit
+        if limit is not None and limit._broadphase_survivors(conf.data).size:
+            G, h = limit.compute_qp_inequalities(conf, self._dt)
             active = np.isfinite(h)
-            if np.any(active):
+            if active.any():
                 rows = G[active]
                 m = rows.shape[0]
-                upper = np.concatenate([hi, h[active]])
-                lower = np.concatenate([lo, np.full(m, -_NO_BOUND)])
+                upper = np.concatenate([self._hi, h[active]])
+                lower = np.concatenate([self._lo, np.full(m, -_NO_BOUND)])
                 sense = np.zeros(nv + m, dtype=c_int)
         x, _, exitflag, _ = daqp.solve(H, c, rows, upper, lower, sense)
         if exitflag <= 0:
-            return None, False
+            return None
         dq = self._dq
         dq[:] = x
         dq[self._frozen] = 0.0
-        return dq, self._limit_active(dq)
-
-    def _write_position_ctrl(self, q_target: np.ndarray) -> None:
-        self.data.ctrl[self._act_ids] = np.clip(q_target, self._ctrl_lo, self._ctrl_hi)
+        return dq
 
     def _bias(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None) -> np.ndarray:
         """Inverse dynamics of the arm (pinocchio), or MuJoCo's last qfrc_bias."""
         if self._pin is not None:
-            import pinocchio as pin  # noqa: PLC0415 (optional at import time)
-
             if qdd is None:
-                return pin.nonLinearEffects(self._pin, self._pin_data, q, qd)
-            return pin.rnea(self._pin, self._pin_data, q, qd, qdd)
+                return pinocchio.nonLinearEffects(self._pin, self._pin_data, q, qd)
+            return pinocchio.rnea(self._pin, self._pin_data, q, qd, qdd)
         return self.data.qfrc_bias[self._vadr]
 
     def _actuate_and_step(self, q_prev: np.ndarray) -> None:
@@ -960,24 +1103,33 @@ class CartesianVelocityController:
         qd_ref = self._qd_ref
         qadr, vadr, act = self._qadr, self._vadr, self._act_ids
         sim_dt = self._sim_dt
-        for i in range(1, self._n_substeps + 1):
-            q_ref = q_prev + qd_ref * ((i - 1) * sim_dt)
-            if cfg.mode == "position":
-                target = q_ref
+        position = cfg.mode == "position"
+        for i in range(self._n_substeps):
+            # The reference at the start of this physics step (the state's time).
+            q_ref = q_prev + qd_ref * (i * sim_dt) if i else q_prev
+            q = data.qpos[qadr]
+            qd = data.qvel[vadr]
+            if position:
+                # ctrl = q_ref + (kv qd_ref + b) / kp  =>  actuator force
+                # kp (q_ref - q) + kv (qd_ref - qd) + b.
+                target = q_ref.copy()
                 if cfg.velocity_feedforward:
-                    target = target + (self._kv / self._kp) * qd_ref
+                    target += self._kv_over_kp * qd_ref
                 if cfg.bias_compensation:
-                    b = self._bias(data.qpos[qadr], data.qvel[vadr], None)
-                    target = target + b / self._kp
-                self._write_position_ctrl(target)
+                    target += self._bias(q, qd, None) / self._kp
+                np.clip(target, self._ctrl_lo, self._ctrl_hi, out=target)
+                data.ctrl[act] = target
             else:
-                q = data.qpos[qadr]
-                qd = data.qvel[vadr]
-                # Computed-torque impedance: tau = M(q) a + h(q, qd) with
-                # a = qdd_ref + kp (q_ref - q) + kd (qd_ref - qd), in one rnea call.
-                a = self._torque_kp * (q_ref - q) + self._torque_kd * (qd_ref - qd)
+                # Computed-torque impedance: tau = M(q) a + h(q, qd) + damping qd with
+                # a = qdd_ref + kp (q_ref - q) + kd (qd_ref - qd): one rnea call.
+                a = q_ref - q
+                a *= self._torque_kp
+                a += self._torque_kd * (qd_ref - qd)
                 if cfg.acceleration_feedforward:
                     a += self._qdd_ref
-                tau = self._bias(q, qd, a) + self._dof_damping * qd
-                data.ctrl[act] = np.clip(tau / self._gear, self._ctrl_lo, self._ctrl_hi)
+                tau = self._bias(q, qd, a)
+                tau += self._dof_damping * qd
+                tau /= self._gear
+                np.clip(tau, self._ctrl_lo, self._ctrl_hi, out=tau)
+                data.ctrl[act] = tau
             mujoco.mj_step(model, data)
