@@ -124,6 +124,9 @@
     <exclude body1="link4" body2="link5"/>
     <exclude body1="link5" body2="link6"/>
     <exclude body1="link6" body2="link7"/>
+    <!-- link2 and link6 have no length (J1/J2 and J6/J7 meet), so link1/link3 and link5/link7
+         are neighbours at the shoulder and at the wrist. -->
+    <exclude body1="link1" body2="link3"/>
     <exclude body1="link5" body2="link7"/>
   </contact>
 
