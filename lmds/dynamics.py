@@ -266,7 +266,9 @@ def ds_from_dict(spec: dict[str, Any]) -> DynamicalSystem:
     """Rebuild a system from :meth:`DynamicalSystem.to_dict` output."""
     kind = spec.get("type")
     if kind == "LinearDS":
-        return LinearDS(spec["attractor"], gain=np.asarray(spec["gain"]), max_speed=spec["max_speed"])
+        return LinearDS(
+            spec["attractor"], gain=np.asarray(spec["gain"]), max_speed=spec["max_speed"]
+        )
     if kind == "LimitCycleDS":
         return LimitCycleDS(
             spec["center"],

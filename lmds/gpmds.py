@@ -7,8 +7,10 @@ their inputs and kernel. What this implementation guarantees by construction:
 
 - **No spurious attractor.** The predicted kappa is passed through a smooth floor
   map (identity above ``kappa_floor + 0.1``, exponential approach to
-  ``kappa_floor`` below), so ``kappa(x) > kappa_floor > -1`` for any data and
-  M(x) has full rank: g(x) = 0 exactly where f(x) = 0.
+  ``kappa_floor`` below), so ``kappa(x) >= kappa_floor > -1`` for any data
+  (strictly above the floor unless the exponential underflows, for a raw
+  prediction hundreds of band widths below it) and M(x) has full rank:
+  g(x) = 0 exactly where f(x) = 0.
 - **Exact locality.** The kernel is Wendland's compactly supported, positive
   definite kernel ``k(r) = s (1 - r/c)_+^m (m r/c + 1)`` with
   ``m = floor(d/2) + 3``, exactly zero for ``r >= c``. Its curvature at r = 0
@@ -34,7 +36,7 @@ import math
 import os
 import tempfile
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 from scipy.linalg import cho_factor, solve_triangular
@@ -62,7 +64,7 @@ class ModulationParameters(NamedTuple):
 
     Attributes:
         theta: rotation parameters, shape (d (d - 1) / 2,) [rad].
-        kappa: speed factor, > kappa_floor.
+        kappa: speed factor, >= kappa_floor > -1.
     """
 
     theta: np.ndarray
@@ -458,8 +460,11 @@ class GPMDS:
             self._alpha = np.zeros((0, self._p + 1))
             return
         # Weights of the posterior mean, with sigma_f^2 kept inside the kernel.
-        self._alpha = solve_triangular(
-            self._L[:n, :n], self._z[:n], lower=True, trans="T", check_finite=False
+        # C order, as after load(): BLAS may round differently for another layout.
+        self._alpha = np.ascontiguousarray(
+            solve_triangular(
+                self._L[:n, :n], self._z[:n], lower=True, trans="T", check_finite=False
+            )
         )
 
     def _refactorise(self) -> None:
@@ -648,7 +653,9 @@ class GPMDS:
         shapes = {"X": (n, d), "Y": (n, q), "L": (n, n), "z": (n, q), "alpha": (n, q)}
         for name, arr in zip(shapes, (X, Y, L, z, alpha), strict=True):
             if arr.shape != shapes[name]:
-                raise ModelFormatError(f"{path}: {name} has shape {arr.shape}, expected {shapes[name]}")
+                raise ModelFormatError(
+                    f"{path}: {name} has shape {arr.shape}, expected {shapes[name]}"
+                )
         cap = max(64, n)
         model._X = np.empty((cap, d))
         model._Y = np.empty((cap, q))
@@ -656,8 +663,8 @@ class GPMDS:
         model._L = np.zeros((cap, cap))
         model._sqn = np.empty(cap)
         model._X[:n], model._Y[:n], model._z[:n], model._L[:n, :n] = X, Y, z, L
-        model._sqn[:n] = np.einsum("ij,ij->i", X, X) if n else 0.0
-        model._alpha = alpha.copy()
+        model._sqn[:n] = [float(x @ x) for x in X]  # exactly as _append computes it
+        model._alpha = np.ascontiguousarray(alpha)
         model._n = n
         return model
 
@@ -677,7 +684,9 @@ def _frozen(a: np.ndarray) -> np.ndarray:
 def _atomic_write(path: Path, data: bytes) -> None:
     """Write bytes to ``path`` through a temporary file in the same folder and a rename."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}.")
+    fd, tmp = tempfile.mkstemp(
+        dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}."
+    )
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)

@@ -95,9 +95,7 @@ def swept_error_area(path: np.ndarray, demo: np.ndarray, n: int = 100) -> float:
     b = resample_by_arc_length(demo, n)
     quad = np.stack([a[:-1], a[1:], b[1:], b[:-1]], axis=1)  # (n-1, 4, 2)
     x, y = quad[..., 0], quad[..., 1]
-    area = 0.5 * np.abs(
-        np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1)
-    )
+    area = 0.5 * np.abs(np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1))
     return float(area.sum())
 
 

@@ -103,7 +103,13 @@ def rollout(
     escape_radius = positive_scalar(escape_radius, "escape_radius")
     att = np.asarray(ds.attractor, dtype=float)
     if np.linalg.norm(x0 - att) <= target_radius:
-        return RolloutResult(x0[None, :].copy(), np.zeros(1), RolloutStatus.TARGET, 0, float(np.linalg.norm(x0 - att)))
+        return RolloutResult(
+            x0[None, :].copy(),
+            np.zeros(1),
+            RolloutStatus.TARGET,
+            0,
+            float(np.linalg.norm(x0 - att)),
+        )
 
     count = 0
     accepted_t: list[float] = [0.0]
@@ -143,7 +149,13 @@ def rollout(
         )
     except _Abort:
         path = np.array(accepted_x)
-        return RolloutResult(path, np.array(accepted_t), RolloutStatus.FAILED, count, float(np.linalg.norm(path[-1] - att)))
+        return RolloutResult(
+            path,
+            np.array(accepted_t),
+            RolloutStatus.FAILED,
+            count,
+            float(np.linalg.norm(path[-1] - att)),
+        )
     path = sol.y.T.copy()
     times = sol.t.copy()
     if sol.status == -1 or not np.isfinite(path).all():
