@@ -154,7 +154,8 @@ class LinearDS(DynamicalSystem):
 
     def __repr__(self) -> str:
         gain = self._scalar_gain if self._scalar_gain is not None else "matrix"
-        return f"LinearDS(attractor={self._attractor.tolist()}, gain={gain}, max_speed={self.max_speed})"
+        att = self._attractor.tolist()
+        return f"LinearDS(attractor={att}, gain={gain}, max_speed={self.max_speed})"
 
 
 class LimitCycleDS(DynamicalSystem):

@@ -141,7 +141,8 @@ class GPMDS:
         r_id = r0 / 2 if identity_radius is None else float(identity_radius)
         if not (0.0 <= r_id <= r0) or not math.isfinite(r_id):
             raise InvalidInputError(
-                f"identity_radius must be in [0, min_attractor_distance={r0}], got {identity_radius}"
+                f"identity_radius must be in [0, min_attractor_distance={r0}], "
+                f"got {identity_radius}"
             )
         floor = float(kappa_floor)
         if not (-1.0 < floor < 0.0):
@@ -412,7 +413,8 @@ class GPMDS:
         Xdot = as_points(Xdot, self._dim, "Xdot")
         if X.shape[0] != Xdot.shape[0]:
             raise InvalidInputError(
-                f"X and Xdot must have the same number of rows, got {X.shape[0]} and {Xdot.shape[0]}"
+                "X and Xdot must have the same number of rows, "
+                f"got {X.shape[0]} and {Xdot.shape[0]}"
             )
         return X, Xdot
 

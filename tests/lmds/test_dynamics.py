@@ -46,7 +46,7 @@ def test_linear_rejects_bad_arguments(kwargs):
 def test_wrong_shape_and_nan_queries():
     f = LinearDS(np.zeros(2))
     for bad in ([1.0, 2.0, 3.0], [np.nan, 0.0], [[1.0, 2.0]]):
-        with pytest.raises(InvalidInputError, match="shape|finite"):
+        with pytest.raises(InvalidInputError, match=r"shape|finite"):
             f.velocity(bad)
     with pytest.raises(InvalidInputError):
         f.velocity_batch(np.zeros((3, 3)))
