@@ -74,6 +74,13 @@ _DEFAULT_VMAX = 2.0  # [rad/s], when neither the config nor the arm gives limits
 _IDENTITY_QUAT = np.array([1.0, 0.0, 0.0, 0.0])
 
 
+def _as_index(ids: np.ndarray) -> slice | np.ndarray:
+    """A slice when ``ids`` are consecutive (indexing then gives views), else ``ids``."""
+    if ids.size and np.all(np.diff(ids) == 1):
+        return slice(int(ids[0]), int(ids[-1]) + 1)
+    return ids
+
+
 def _norm3(x: np.ndarray) -> float:
     return math.sqrt(float(x @ x))
 
@@ -380,28 +387,40 @@ class _ObstacleAvoidanceLimit(mink.CollisionAvoidanceLimit):
         )
         self._always = np.nonzero(unbounded)[0]
         self._tested = np.nonzero(~unbounded)[0]
-        t = self._tested
-        self._t_obs = self._obs[t]
-        self._t_arm = self._arm[t]
-        self._aabb_center = model.geom_aabb[self._t_obs, :3].copy()
-        self._aabb_half = model.geom_aabb[self._t_obs, 3:].copy()
-        self._reach = (model.geom_rbound[self._t_arm] + self.collision_detection_distance) ** 2
+        # Grid of (obstacle, arm geom) for the bounded obstacles: one batched
+        # transform per step instead of one per pair.
+        tested = np.nonzero(~unbounded)[0]
+        self._arm_u = np.unique(self._arm[tested])
+        self._obs_u = np.unique(self._obs[tested])
+        grid = np.full((self._obs_u.size, self._arm_u.size), -1, dtype=int)
+        for idx in tested:
+            o = np.searchsorted(self._obs_u, self._obs[idx])
+            g = np.searchsorted(self._arm_u, self._arm[idx])
+            grid[o, g] = idx
+        self._grid = grid
+        self._grid_valid = grid >= 0
+        self._aabb_center = model.geom_aabb[self._obs_u, None, :3].copy()
+        self._aabb_half = model.geom_aabb[self._obs_u, None, 3:].copy()
+        self._reach = (model.geom_rbound[self._arm_u] + self.collision_detection_distance) ** 2
 
     def _broadphase_survivors(self, data: mujoco.MjData) -> np.ndarray:
-        if self._tested.size == 0:
+        if self._arm_u.size == 0:
             return self._always
-        offset = data.geom_xpos[self._t_arm] - data.geom_xpos[self._t_obs]
-        rot = data.geom_xmat[self._t_obs].reshape(-1, 3, 3)
-        local = np.matmul(offset[:, None, :], rot)[:, 0, :]  # R^T (c_arm - c_obs)
+        xpos = data.geom_xpos
+        rot = data.geom_xmat[self._obs_u].reshape(-1, 3, 3)
+        offset = xpos[self._arm_u][None, :, :] - xpos[self._obs_u][:, None, :]
+        local = np.matmul(offset, rot)  # (obstacle, arm, 3): R^T (c_arm - c_obs)
         local -= self._aabb_center
         np.abs(local, out=local)
         local -= self._aabb_half
         np.maximum(local, 0.0, out=local)
-        dist2 = np.einsum("ni,ni->n", local, local)
-        near = self._tested[dist2 <= self._reach]
+        local *= local
+        near = local.sum(axis=2) <= self._reach
+        near &= self._grid_valid
+        found = self._grid[near]
         if self._always.size:
-            return np.concatenate([self._always, near])
-        return near
+            return np.concatenate([self._always, found])
+        return found
 
 
 class CartesianVelocityController:
@@ -505,6 +524,10 @@ class CartesianVelocityController:
             ) != int(jid):
                 raise ConfigError(f"actuator {a!r} must drive joint {model.joint(jid).name!r}")
         self._site_id = self._name2id(mujoco.mjtObj.mjOBJ_SITE, site_name, "site")
+        # Index objects for the hot path: slices (views) when the ids are contiguous.
+        self._qi = _as_index(self._qadr)
+        self._vi = _as_index(self._vadr)
+        self._ai = _as_index(self._act_ids)
 
         nsub = cfg.control_dt / model.opt.timestep
         self._n_substeps = round(nsub)
@@ -955,10 +978,9 @@ class CartesianVelocityController:
         ik_time = time.perf_counter() - t0
         conf = self._conf
         q_prev = self._q_ref_prev
-        q_prev[:] = conf.data.qpos[self._qadr]
+        q_prev[:] = conf.data.qpos[self._qi]
         conf.integrate_inplace(dq, 1.0)
-        qd_ref = dq[self._vadr]
-        qd_ref /= dt
+        qd_ref = dq[self._vi] / dt
         np.subtract(qd_ref, self._qd_ref, out=self._qdd_ref)
         self._qdd_ref /= dt
         self._qd_ref[:] = qd_ref
@@ -1064,7 +1086,7 @@ class CartesianVelocityController:
                 dq = self._dq
                 np.multiply(v, dt, out=dq)
                 dq[self._frozen] = 0.0
-                self._box_bounds(conf.data.qpos[self._qadr])
+                self._box_bounds(conf.data.qpos[self._qi])
             else:
                 dq = self._solve_box()
         except (mink.MinkError, ValueError, np.linalg.LinAlgError):
@@ -1072,7 +1094,7 @@ class CartesianVelocityController:
         if dq is None or not np.isfinite(dq).all():
             self._dq[:] = 0.0
             return self._dq, True, False
-        arm = dq[self._vadr]
+        arm = dq[self._vi]
         limit_active = bool(
             (arm <= self._lo_arm + 1e-9).any() or (arm >= self._hi_arm - 1e-9).any()
         )
@@ -1089,8 +1111,8 @@ class CartesianVelocityController:
         hi *= gain
         np.minimum(hi, self._vmax_dt, out=hi)
         np.minimum(lo, hi, out=lo)  # never an empty box (q_ref stays inside its range)
-        self._lo[self._vadr] = lo
-        self._hi[self._vadr] = hi
+        self._lo[self._vi] = lo
+        self._hi[self._vi] = hi
 
     def _solve_box(self) -> np.ndarray | None:
         """The mink QP, solved by DAQP with the joint limits as simple bounds."""
@@ -1103,10 +1125,10 @@ class CartesianVelocityController:
         np.negative(c, out=c)
         # PostureTask: Jacobian identity, error q - q_home (hinge and slide joints), so
         # H += cost^2 I and c += cost^2 * gain * (q - q_home) on the arm dofs.
-        q = conf.data.qpos[self._qadr]
+        q = conf.data.qpos[self._qi]
         perr = q - self._posture_target_arm
         perr *= self._posture_c_scale
-        c[self._vadr] += perr
+        c[self._vi] += perr
         H += self._posture_hessian
         if mu:
             H += mu * self._eye
@@ -1136,12 +1158,12 @@ class CartesianVelocityController:
             if qdd is None:
                 return pinocchio.nonLinearEffects(self._pin, self._pin_data, q, qd)
             return pinocchio.rnea(self._pin, self._pin_data, q, qd, qdd)
-        return self.data.qfrc_bias[self._vadr]
+        return self.data.qfrc_bias[self._vi]
 
     def _actuate_and_step(self, q_prev: np.ndarray) -> None:
         model, data, cfg = self.model, self.data, self.config
         qd_ref = self._qd_ref
-        qadr, vadr, act = self._qadr, self._vadr, self._act_ids
+        qadr, vadr, act = self._qi, self._vi, self._ai
         sim_dt = self._sim_dt
         position = cfg.mode == "position"
         for i in range(self._n_substeps):
