@@ -210,7 +210,7 @@ class ControllerConfig:
     collision_min_distance: float = 0.005
     collision_detection_distance: float = 0.03
     collision_gain: float = 0.85
-    position_bandwidth: float | None = 60.0
+    position_bandwidth: float | None = 120.0
     position_damping_ratio: float = 1.0
     position_kp: float | tuple[float, ...] | None = None
     position_kv: float | tuple[float, ...] | None = None
