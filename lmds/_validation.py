@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from lmds.exceptions import InvalidInputError
@@ -9,6 +11,11 @@ from lmds.exceptions import InvalidInputError
 
 def as_point(x: object, dim: int, name: str = "x") -> np.ndarray:
     """Return ``x`` as a finite float array of shape (dim,), or raise InvalidInputError."""
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (dim,):
+        # fast path for the control loop: x @ x is finite iff every entry is (barring
+        # overflow of huge entries, which falls through to the full check)
+        if math.isfinite(x @ x):
+            return x
     a = np.asarray(x, dtype=float)
     if a.shape != (dim,):
         raise InvalidInputError(f"{name} must have shape ({dim},), got shape {a.shape}")

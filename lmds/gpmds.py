@@ -116,11 +116,11 @@ class GPMDS:
         self,
         original: DynamicalSystem,
         *,
-        lengthscale: float = 0.1,
+        lengthscale: float = 0.15,
         signal_var: float = 1.0,
         noise_var: float = 0.1,
         angle_tol: float = 0.1,
-        speed_tol: float | None = 0.1,
+        speed_tol: float | None = 0.2,
         min_attractor_distance: float = 0.05,
         kappa_floor: float = -0.9,
         identity_radius: float | None = None,
@@ -168,7 +168,9 @@ class GPMDS:
         self._L = np.zeros((cap, cap))
         self._z = np.empty((cap, self._p + 1))
         self._sqn = np.empty(cap)
+        self._Xm2 = np.empty((cap, self._dim))
         self._alpha = np.zeros((0, self._p + 1))
+        self._alpha_s = self._alpha
 
     # ------------------------------------------------------------------ properties
     @property
@@ -262,16 +264,25 @@ class GPMDS:
             self._refactorise()
 
     # ------------------------------------------------------------------ kernel
-    def _kernel_from_r2(self, r2: np.ndarray) -> np.ndarray:
-        """Wendland kernel values from squared distances (any shape)."""
+    def _wendland(self, r2: np.ndarray) -> np.ndarray:
+        """Wendland kernel values divided by sigma_f^2, from squared distances (overwritten)."""
         np.maximum(r2, 0.0, out=r2)
         t = np.sqrt(r2, out=r2)
         t *= -self._inv_c
         t += 1.0
         np.maximum(t, 0.0, out=t)  # t = (1 - r/c)_+
         m = self._m
-        k = (m + 1.0) - m * t  # m r/c + 1
-        k *= t**m
+        k = t * -m
+        k += m + 1.0  # m r/c + 1
+        tm = t * t
+        for _ in range(m - 2):
+            tm *= t
+        k *= tm
+        return k
+
+    def _kernel_from_r2(self, r2: np.ndarray) -> np.ndarray:
+        """Wendland kernel values from squared distances (any shape; r2 is overwritten)."""
+        k = self._wendland(r2)
         k *= self._sf2
         return k
 
@@ -406,7 +417,7 @@ class GPMDS:
     def clear(self) -> None:
         """Forget all training data (M == I everywhere)."""
         self._n = 0
-        self._alpha = np.zeros((0, self._p + 1))
+        self._update_alpha()
 
     def _check_pairs(self, X: np.ndarray, Xdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         X = as_points(X, self._dim, "X")
@@ -439,6 +450,9 @@ class GPMDS:
         sqn = np.empty(cap)
         sqn[:n] = self._sqn[:n]
         self._sqn = sqn
+        Xm2 = np.empty((cap, self._dim))
+        Xm2[:n] = self._Xm2[:n]
+        self._Xm2 = Xm2
 
     def _append(self, x: np.ndarray, y: np.ndarray, lv: np.ndarray) -> tuple[float, np.ndarray]:
         """Rank-one Cholesky append of (x, y); ``lv = L^-1 k(x)`` over the kept points."""
@@ -449,6 +463,7 @@ class GPMDS:
         diag = math.sqrt(max(d2, 1e-12 * self._sn2))
         self._X[n] = x
         self._sqn[n] = float(x @ x)
+        self._Xm2[n] = -2.0 * x
         self._Y[n] = y
         self._L[n, :n] = lv
         self._L[n, n] = diag
@@ -460,6 +475,7 @@ class GPMDS:
         n = self._n
         if n == 0:
             self._alpha = np.zeros((0, self._p + 1))
+            self._alpha_s = self._alpha
             return
         # Weights of the posterior mean, with sigma_f^2 kept inside the kernel.
         # C order, as after load(): BLAS may round differently for another layout.
@@ -468,6 +484,7 @@ class GPMDS:
                 self._L[:n, :n], self._z[:n], lower=True, trans="T", check_finite=False
             )
         )
+        self._alpha_s = self._alpha * self._sf2  # for queries with the unscaled kernel
 
     def _refactorise(self) -> None:
         n = self._n
@@ -499,10 +516,13 @@ class GPMDS:
         n = self._n
         if n == 0:
             return None
-        k = self._kvec(x)
+        r2 = self._Xm2[:n] @ x
+        r2 += self._sqn[:n]
+        r2 += float(x @ x)
+        k = self._wendland(r2)
         if not k.any():
             return None
-        return k @ self._alpha
+        return k @ self._alpha_s
 
     def _params(self, x: np.ndarray) -> tuple[np.ndarray, float] | None:
         raw = self._raw(x)
@@ -570,14 +590,13 @@ class GPMDS:
         out = np.zeros((N, self._p + 1))
         n = self._n
         if n:
-            Xn, sqn = self._X[:n], self._sqn[:n]
+            Xm2t, sqn = self._Xm2[:n].T, self._sqn[:n]
             for s in range(0, N, _QUERY_CHUNK):
                 Q = X[s : s + _QUERY_CHUNK]
-                r2 = Q @ Xn.T
-                r2 *= -2.0
+                r2 = Q @ Xm2t
                 r2 += sqn[None, :]
                 r2 += np.einsum("ij,ij->i", Q, Q)[:, None]
-                out[s : s + _QUERY_CHUNK] = self._kernel_from_r2(r2) @ self._alpha
+                out[s : s + _QUERY_CHUNK] = self._wendland(r2) @ self._alpha_s
         kappa = out[:, self._p]
         lo = self._floor + self._band
         low = kappa < lo
@@ -666,7 +685,10 @@ class GPMDS:
         model._sqn = np.empty(cap)
         model._X[:n], model._Y[:n], model._z[:n], model._L[:n, :n] = X, Y, z, L
         model._sqn[:n] = [float(x @ x) for x in X]  # exactly as _append computes it
+        model._Xm2 = np.empty((cap, d))
+        model._Xm2[:n] = -2.0 * X
         model._alpha = np.ascontiguousarray(alpha)
+        model._alpha_s = model._alpha * model._sf2
         model._n = n
         return model
 

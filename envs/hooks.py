@@ -1,0 +1,109 @@
+"""Observation hooks of a task run (used by the rerun logger; a run works without one).
+
+The task runner calls a :class:`RunHook`'s methods in this order::
+
+    run_start
+    for each episode (teacher-corrected training episodes, then evaluation episodes):
+        episode_start
+        step            (every control step; a hook decides itself what to keep)
+        learning_update (after each GP-MDS update; online learning may call it mid-episode)
+        episode_end
+    run_end
+
+All arrays are in the world frame, SI units (m, m/s, rad, s).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
+
+import numpy as np
+
+if TYPE_CHECKING:
+    import mujoco
+
+    from lmds.gpmds import GPMDS
+
+
+class StepRecord(NamedTuple):
+    """What happened in one control step.
+
+    Attributes:
+        episode: episode index, from 0.
+        phase: "train" (teacher may correct) or "eval" (no teacher).
+        time: simulation time within the episode [s].
+        ee_position: end-effector position, shape (3,) [m].
+        ee_velocity: achieved end-effector velocity, shape (3,) [m/s].
+        commanded_velocity: velocity sent to the controller, shape (3,) [m/s].
+        lmds_velocity: the velocity LMDS asked for at this state, shape (3,) [m/s].
+        tracking_error: |achieved - commanded| / max(|commanded|, eps), dimensionless.
+        teacher_active: True when the teacher drove this step.
+        kappa: GP-MDS speed factor at ee_position.
+        rotation_angle: GP-MDS rotation angle |theta| at ee_position [rad].
+        success: the task's success flag so far in the episode.
+        contact: True when the arm touches an obstacle in this step.
+    """
+
+    episode: int
+    phase: str
+    time: float
+    ee_position: np.ndarray
+    ee_velocity: np.ndarray
+    commanded_velocity: np.ndarray
+    lmds_velocity: np.ndarray
+    tracking_error: float
+    teacher_active: bool
+    kappa: float
+    rotation_angle: float
+    success: bool
+    contact: bool
+
+
+class RunHook(Protocol):
+    """Receives what a task run does; every method may be a no-op."""
+
+    def run_start(
+        self, task: str, arm: str, model: mujoco.MjModel, data: mujoco.MjData, info: dict[str, Any]
+    ) -> None:
+        """Once, after the scene is built. ``info`` holds the resolved config and the
+        task geometry (targets, obstacles, surface, pattern) as JSON-able values."""
+
+    def episode_start(self, episode: int, phase: str, data: mujoco.MjData) -> None:
+        """At the start of each episode, after the reset."""
+
+    def step(self, record: StepRecord, data: mujoco.MjData) -> None:
+        """After every control step; ``data`` holds the new state."""
+
+    def learning_update(
+        self, episode: int, model: GPMDS, region: tuple[np.ndarray, np.ndarray]
+    ) -> None:
+        """After GP-MDS has taken corrections; ``region`` is the task box (lo (3,), hi (3,))
+        [m] in which the field is worth drawing."""
+
+    def episode_end(self, episode: int, phase: str, summary: dict[str, Any]) -> None:
+        """At the end of each episode with its JSON-able summary (success, corrections, ...)."""
+
+    def run_end(self, result: dict[str, Any]) -> None:
+        """Once, with the run's result document (the JSON the CLI writes)."""
+
+
+class NullHook:
+    """A hook that ignores everything."""
+
+    def run_start(self, *args: Any, **kwargs: Any) -> None:
+        pass
+
+    def episode_start(self, *args: Any, **kwargs: Any) -> None:
+        pass
+
+    def step(self, *args: Any, **kwargs: Any) -> None:
+        pass
+
+    def learning_update(self, *args: Any, **kwargs: Any) -> None:
+        pass
+
+    def episode_end(self, *args: Any, **kwargs: Any) -> None:
+        pass
+
+    def run_end(self, *args: Any, **kwargs: Any) -> None:
+        pass
