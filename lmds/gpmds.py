@@ -275,8 +275,11 @@ class GPMDS:
         k = t * -m
         k += m + 1.0  # m r/c + 1
         tm = t * t
-        for _ in range(m - 2):
-            tm *= t
+        if m == 4:
+            tm *= tm
+        else:
+            for _ in range(m - 2):
+                tm *= t
         k *= tm
         return k
 
@@ -295,7 +298,7 @@ class GPMDS:
         return self._kernel_from_r2(r2)
 
     # ------------------------------------------------------------------ training
-    def _targets(self, X: np.ndarray, Xdot: np.ndarray, unwrap: bool) -> tuple[np.ndarray, ...]:
+    def _targets(self, X: np.ndarray, Xdot: np.ndarray, unwrap: str) -> tuple[np.ndarray, ...]:
         """Valid rows and their targets (theta..., kappa) for pairs (X, Xdot)."""
         F = self._f.velocity_batch(X)
         nf = np.linalg.norm(F, axis=1)
@@ -310,15 +313,17 @@ class GPMDS:
             dot = np.einsum("ij,ij->i", F, V)
             phi = np.arctan2(cross, dot)
             phi[phi == -math.pi] = math.pi
-            if unwrap:
+            if unwrap == "end":
                 phi = rotations.unwrap_from_end(phi)
+            elif unwrap == "start":
+                phi = np.unwrap(phi)
             theta = phi[:, None]
         else:
             theta = np.array([rotations.minimal_rotation(a, b) for a, b in zip(F, V, strict=True)])
             theta = theta.reshape(len(idx), self._p)
         return idx, np.column_stack([theta, kappa])
 
-    def add_demonstration(self, X: np.ndarray, Xdot: np.ndarray) -> int:
+    def add_demonstration(self, X: np.ndarray, Xdot: np.ndarray, *, unwrap: str = "end") -> int:
         """Add a demonstration with the sparse, in-order data selection of LMDS.
 
         Pairs are inspected in order. Pairs with no direction (|f(x)| or
@@ -333,12 +338,18 @@ class GPMDS:
         Args:
             X: positions, shape (N, d) [u].
             Xdot: demonstrated velocities, shape (N, d) [u/s].
+            unwrap: 2-D angle unwrapping: "end" (anchored at the end, the default and
+                the right choice), "start" (forward from the first pair, which puts
+                demonstrations of one motion on different 2 pi branches; kept for
+                comparison) or "none" (each angle in (-pi, pi]).
 
         Returns:
             The number of pairs kept.
         """
+        if unwrap not in ("end", "start", "none"):
+            raise InvalidInputError(f"unwrap must be 'end', 'start' or 'none', got {unwrap!r}")
         X, Xdot = self._check_pairs(X, Xdot)
-        idx, Y = self._targets(X, Xdot, unwrap=True)
+        idx, Y = self._targets(X, Xdot, unwrap=unwrap)
         C = len(idx)
         if C == 0:
             return 0
@@ -401,7 +412,7 @@ class GPMDS:
             The number of pairs added.
         """
         X, Xdot = self._check_pairs(X, Xdot)
-        idx, Y = self._targets(X, Xdot, unwrap=False)
+        idx, Y = self._targets(X, Xdot, unwrap="none")
         for j, i in enumerate(idx):
             n = self._n
             if n == 0:
@@ -512,17 +523,17 @@ class GPMDS:
         return t * t * t * (t * (6.0 * t - 15.0) + 10.0)
 
     def _raw(self, x: np.ndarray) -> np.ndarray | None:
-        """Raw GP means at x (theta..., kappa), or None where every kernel value is 0."""
+        """Raw GP means at x (theta..., kappa), or None without training data.
+
+        Where every kernel value is 0 the means are exactly 0, and so M == I exactly.
+        """
         n = self._n
         if n == 0:
             return None
         r2 = self._Xm2[:n] @ x
         r2 += self._sqn[:n]
         r2 += float(x @ x)
-        k = self._wendland(r2)
-        if not k.any():
-            return None
-        return k @ self._alpha_s
+        return self._wendland(r2) @ self._alpha_s
 
     def _params(self, x: np.ndarray) -> tuple[np.ndarray, float] | None:
         raw = self._raw(x)
@@ -562,7 +573,10 @@ class GPMDS:
             s = 1.0 + kappa
             if self._dim == 2:
                 c, sn = math.cos(theta[0]), math.sin(theta[0])
-                f = np.array([s * (c * f[0] - sn * f[1]), s * (sn * f[0] + c * f[1])])
+                f0, f1 = f[0], f[1]
+                f = np.array([s * (c * f0 - sn * f1), s * (sn * f0 + c * f1)])
+            elif self._dim == 3:
+                f = _rodrigues_apply(theta, f, s)
             else:
                 f = s * (rotations.rotation_matrix(theta, self._dim) @ f)
         return self._cap(f)
@@ -697,6 +711,25 @@ class GPMDS:
             f"GPMDS(original={self._f!r}, n_points={self._n}, lengthscale={self._l}, "
             f"locality_radius={self._c:.4g})"
         )
+
+
+def _rodrigues_apply(theta: np.ndarray, v: np.ndarray, scale: float) -> np.ndarray:
+    """``scale * R(theta) v`` in 3-D by Rodrigues' formula, on Python floats (one point)."""
+    tx, ty, tz = theta.tolist()
+    phi = math.sqrt(tx * tx + ty * ty + tz * tz)
+    if phi < rotations.SMALL_ANGLE:
+        return v * scale
+    kx, ky, kz = tx / phi, ty / phi, tz / phi
+    vx, vy, vz = v.tolist()
+    c, s = math.cos(phi), math.sin(phi)
+    kv = (kx * vx + ky * vy + kz * vz) * (1.0 - c)
+    return np.array(
+        [
+            scale * (vx * c + (ky * vz - kz * vy) * s + kx * kv),
+            scale * (vy * c + (kz * vx - kx * vz) * s + ky * kv),
+            scale * (vz * c + (kx * vy - ky * vx) * s + kz * kv),
+        ]
+    )
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:

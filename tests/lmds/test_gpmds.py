@@ -119,7 +119,7 @@ def test_no_zero_of_g_away_from_the_attractor_on_a_dense_grid(model2d):
 
 def test_exact_locality_radius(model2d):
     c = model2d.locality_radius
-    assert c == pytest.approx(math.sqrt(20) * 0.1)
+    assert c == pytest.approx(math.sqrt(20) * model2d.hyperparameters.lengthscale)
     rng = np.random.default_rng(3)
     Q = rng.uniform(-3, 3, size=(4000, 2))
     dmin = np.min(np.linalg.norm(Q[:, None] - model2d.X[None], axis=2), axis=1)
@@ -203,7 +203,7 @@ def test_bad_hyperparameters(kwargs):
 
 def naive_selection(model, X, V):
     """One-at-a-time selection with a full solve per candidate (the reference)."""
-    idx, Y = model._targets(X, V, unwrap=True)
+    idx, Y = model._targets(X, V, unwrap="end")
     hp = model.hyperparameters
     keep_X, keep_Y = [], []
     for j, i in enumerate(idx):
