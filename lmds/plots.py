@@ -90,7 +90,7 @@ def plot_lasa_shape(name: str, run: Any, out_dir: str | os.PathLike[str]) -> Pat
     ax.plot(0, 0, "k*", ms=10)
     res = {r.method: r for r in run.results}["gpmds"]
     ax.set_title(
-        f"{name}: GP-MDS, {model.n_points} points kept; success ID "
+        f"{name}: GP-MDS, {model.n_points} points kept\nsuccess ID "
         f"{res.success_rate['id']:.0%}, OOD {res.success_rate['ood']:.0%}; "
         f"MRD {res.mean_reference_distance['id']:.3f} / {res.mean_reference_distance['ood']:.3f}",
         fontsize=9,
