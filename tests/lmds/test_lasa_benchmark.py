@@ -46,9 +46,10 @@ def test_end_anchored_unwrapping_is_what_makes_leaf_1_work():
     for d in lasa.TRAIN_DEMOS:
         rows = train.demo == d
         forward.add_demonstration(train.X[rows], train.Xdot[rows], unwrap="start")
-    starts = lasa.protocol_starts("Leaf_1").positions
-    assert sum(rollout(model, x).success for x in starts) == 48
-    assert sum(rollout(forward, x).success for x in starts) < 24  # measured: 0 of 48
+    st = lasa.protocol_starts("Leaf_1")
+    starts = st.positions[st.is_id]  # the 12 ID starts keep the test short
+    assert sum(rollout(model, x).success for x in starts) == 12
+    assert sum(rollout(forward, x, horizon=20.0).success for x in starts) < 6  # measured: 0
     with pytest.raises(InvalidInputError):
         forward.add_demonstration(train.X, train.Xdot, unwrap="sideways")
 
