@@ -1,0 +1,261 @@
+"""Rerun recordings (envs.rerun_log): a short scripted run and a 2-shape LASA log, read back
+with rerun's own reader and checked with the rerun CLI."""
+
+from __future__ import annotations
+
+import importlib.util
+import shutil
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rr = pytest.importorskip("rerun")
+from rerun.chunk import RrdReader  # noqa: E402
+
+from envs.hooks import NullHook  # noqa: E402
+from envs.rerun_log import RerunHook, log_lasa  # noqa: E402
+
+_BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_rerun.py"
+EPISODES, STEPS, EVERY = 3, 200, 7
+
+
+def _bench():
+    spec = importlib.util.spec_from_file_location("bench_rerun", _BENCH)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["bench_rerun"] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _rows(path: Path) -> tuple[Counter, Counter, set[str]]:
+    """Temporal rows and static rows per entity path (without the leading '/'), timelines."""
+    temporal: Counter = Counter()
+    static: Counter = Counter()
+    timelines: set[str] = set()
+    reader = RrdReader(path)
+    assert len(reader.recordings()) == 1
+    assert len(reader.blueprints()) >= 1  # the default layout travels with the file
+    for chunk in reader.stream():
+        entity = chunk.entity_path.lstrip("/")
+        if chunk.is_static:
+            static[entity] += chunk.num_rows
+        else:
+            temporal[entity] += chunk.num_rows
+            timelines.update(chunk.timeline_names)
+    return temporal, static, timelines
+
+
+def _rerun_cli_verify(path: Path) -> None:
+    exe = shutil.which("rerun") or str(Path(sys.executable).parent / "rerun")
+    if not Path(exe).exists():
+        pytest.skip("rerun CLI not installed")
+    out = subprocess.run(
+        [exe, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=60
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+
+
+@pytest.fixture(scope="module")
+def strict_rerun():
+    previous = rr.strict_mode()
+    rr.set_strict_mode(True)  # a malformed log call raises instead of warning
+    yield
+    rr.set_strict_mode(previous)
+
+
+@pytest.fixture(scope="module")
+def recorded_run(tmp_path_factory, strict_rerun):
+    bench = _bench()
+    path = tmp_path_factory.mktemp("rrd") / "run.rrd"
+    result = bench.drive(RerunHook(path, every=EVERY), episodes=EPISODES, steps=STEPS)
+    return path, result
+
+
+def test_run_recording_has_the_expected_entities(recorded_run):
+    path, result = recorded_run
+    temporal, static, timelines = _rows(path)
+    assert {"sim_time", "episode", "step"} <= timelines
+    # arm geometry: static primitives under each link, a transform per logged step
+    links = [f"world/arm/link{i}" for i in range(1, 8)]
+    train = EPISODES - 1
+    transitions = 2 * train  # the teacher takes over and releases once per training episode
+    # every EVERY-th step of each episode, plus the take-over and release steps
+    start, stop = _bench().teacher_window(STEPS, "train")
+    extra = sum(1 for k in (start, stop) if k % EVERY)
+    logged = EPISODES * len(range(0, STEPS, EVERY)) + train * extra
+    assert extra > 0  # the test covers a transition off the regular grid
+    for link in links:
+        assert temporal[link] == logged, link
+        assert any(e.startswith(link + "/") for e in static), link
+    assert static["world/arm/link0"] == 1  # welded to the world: one static transform
+    assert static["world/arm/link1/link1_collision"] == 1
+    for scene_part in ("world/scene/table_top", "world/scene/obstacle", "world/targets/goal"):
+        assert static[scene_part] == 1, scene_part
+    assert static["world/task/pattern"] == 1
+    # per-step time series
+    for series in (
+        "world/ee",
+        "plots/speed/commanded",
+        "plots/speed/achieved",
+        "plots/velocity/commanded",
+        "plots/tracking_error",
+        "plots/modulation/kappa",
+        "plots/modulation/rotation_angle",
+        "plots/teacher_active",
+    ):
+        assert temporal[series] == logged, series
+    # paths per episode and phase, interventions of the training episodes only
+    for ep in range(train):
+        assert temporal[f"world/paths/train/episode_{ep:04d}"] == 1
+        assert temporal[f"world/interventions/episode_{ep:04d}"] == 1
+    assert temporal[f"world/paths/eval/episode_{EPISODES - 1:04d}"] == 1
+    assert f"world/interventions/episode_{EPISODES - 1:04d}" not in temporal
+    assert temporal["log/teacher"] == transitions
+    # the field, re-logged after each learning update
+    for field in (
+        "world/field/arrows",
+        "world/field/streamlines",
+        "world/field/gp_points/kappa",
+        "world/field/gp_points/rotation",
+        "world/field/locality/spheres",
+        "world/field/locality/boundary",
+        "world/field/slice",
+    ):
+        assert temporal[field] == train, field
+    assert temporal["plots/points_kept"] == train
+    # per-episode numbers
+    for key in ("success", "points_kept", "corrections", "tracking_error_mean"):
+        assert temporal[f"episodes/{key}"] == EPISODES, key
+    assert static["run/info"] == 1 and static["run/result"] == 1
+    assert result["points_kept"] > 0
+
+
+def test_run_recording_values_read_back(recorded_run):
+    path, _ = recorded_run
+    paths = {}
+    for chunk in RrdReader(path).stream():
+        if chunk.entity_path == "/world/paths/train/episode_0000":
+            paths["train"] = chunk.to_record_batch()
+        if chunk.entity_path == "/world/field/gp_points/kappa":
+            paths["gp"] = chunk.to_record_batch()
+    # the training path has LMDS, teacher, LMDS stretches: three strips, two colours
+    batch = paths["train"]
+    strips = batch.column(batch.schema.get_field_index("LineStrips3D:strips"))[0].as_py()
+    colors = batch.column(batch.schema.get_field_index("LineStrips3D:colors"))[0].as_py()
+    assert len(strips) == 3
+    assert len(set(colors)) == 2
+    assert strips[0][-1] == strips[1][0]  # the stretches join
+    gp = paths["gp"]
+    pts = gp.column(gp.schema.get_field_index("Points3D:positions"))
+    assert len(pts[0].as_py()) >= 1
+
+
+def test_run_recording_passes_the_rerun_cli(recorded_run):
+    _rerun_cli_verify(recorded_run[0])
+
+
+def test_no_file_and_no_temporary_left_on_error(tmp_path, strict_rerun):
+    bench = _bench()
+    path = tmp_path / "failed.rrd"
+
+    class Boom(RuntimeError):
+        pass
+
+    class FailingHook(RerunHook):
+        def episode_end(self, *args, **kwargs):
+            raise Boom
+
+    with pytest.raises(Boom), FailingHook(path) as hook:
+        bench.drive(hook, episodes=1, steps=20)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_dropped_hook_leaves_no_temporary(tmp_path, strict_rerun):
+    import gc
+
+    bench = _bench()
+    setup = bench.make_setup()
+    hook = RerunHook(tmp_path / "dropped.rrd")
+    hook.run_start("t", "kuka", setup["model"], setup["data"], {})
+    assert len(list(tmp_path.iterdir())) == 1  # the temporary file while recording
+    del hook
+    gc.collect()
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_logging_does_not_change_the_run(tmp_path, strict_rerun):
+    bench = _bench()
+    setup = bench.make_setup()
+    a = bench.drive(NullHook(), episodes=2, steps=80, setup=setup)
+    b = bench.drive(RerunHook(tmp_path / "r.rrd", every=3), episodes=2, steps=80, setup=setup)
+    assert a["episodes"] == b["episodes"]
+    assert a["points_kept"] == b["points_kept"] > 0
+
+
+def test_hook_arguments_are_validated(tmp_path):
+    with pytest.raises(ValueError, match="every"):
+        RerunHook(tmp_path / "x.rrd", every=0)
+    with pytest.raises(ValueError, match="slice_axis"):
+        RerunHook(tmp_path / "x.rrd", slice_axis=3)
+    with pytest.raises(RuntimeError):
+        RerunHook(tmp_path / "x.rrd").close()
+
+
+@pytest.fixture(scope="module")
+def lasa_recording(tmp_path_factory, strict_rerun):
+    path = tmp_path_factory.mktemp("lasa") / "lasa.rrd"
+    return log_lasa(path, ["CShape", "Angle"])
+
+
+def test_lasa_recording_has_one_subtree_per_shape(lasa_recording):
+    temporal, static, _ = _rows(lasa_recording)
+    assert not temporal  # the LASA log has no time axis
+    for shape in ("CShape", "Angle"):
+        for entity in (
+            "field/arrows",
+            "field/streamlines",
+            "field/locality_boundary",
+            "field/identity_ball",
+            "gp_points/kappa",
+            "gp_points/rotation",
+            "demos/train",
+            "demos/heldout",
+            "rollouts/gpmds/id",
+            "rollouts/linear",
+            "starts/id",
+            "starts/ood",
+            "attractor",
+            "results",
+        ):
+            assert static[f"lasa/{shape}/{entity}"] >= 1, (shape, entity)
+    for group in ("id", "ood", "all"):
+        for method in ("gpmds", "linear"):
+            assert static[f"summary/success_{group}/{method}"] == 1
+    assert static["summary/table"] == 1
+
+
+def test_lasa_recording_values(lasa_recording):
+    from lmds import lasa
+
+    for chunk in RrdReader(lasa_recording).stream():
+        if chunk.entity_path == "/lasa/CShape/demos/train":
+            batch = chunk.to_record_batch()
+            strips = batch.column(batch.schema.get_field_index("LineStrips2D:strips"))[0]
+            assert len(strips.as_py()) == len(lasa.TRAIN_DEMOS)
+            first = np.array(strips.as_py()[0])
+            np.testing.assert_allclose(
+                first, lasa.load("CShape").positions[0], rtol=0, atol=1e-6
+            )  # stored as float32, unflipped
+        if chunk.entity_path == "/summary/success_all/gpmds":
+            batch = chunk.to_record_batch()
+            names = [n for n in batch.schema.names if n.startswith("BarChart:values")]
+            assert names
+
+
+def test_lasa_recording_passes_the_rerun_cli(lasa_recording):
+    _rerun_cli_verify(lasa_recording)
+    assert not [p for p in lasa_recording.parent.iterdir() if p.name.endswith(".tmp")]
