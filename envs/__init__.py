@@ -1,1 +1,23 @@
-"""MuJoCo benchmark suite for LMDS on 7-DoF arms (arms, scenes, controller, tasks)."""
+"""MuJoCo benchmark suite for LMDS on 7-DoF arms (arms, scenes, controller, tasks).
+
+``envs.ALL`` (the task names) and ``envs.load(name, arm=..., seed=..., config=...)`` are
+resolved lazily, so that ``import envs`` stays light (no MuJoCo import).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["ALL", "load"]
+
+
+def __getattr__(name: str) -> Any:
+    if name == "ALL":
+        from envs.registry import all_names
+
+        return all_names()
+    if name == "load":
+        from envs.registry import load
+
+        return load
+    raise AttributeError(f"module 'envs' has no attribute {name!r}")

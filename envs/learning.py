@@ -1,0 +1,274 @@
+"""The incremental-learning loop: teacher-corrected episodes, then a held-out evaluation.
+
+:func:`run_task` runs one task on one arm with one seed (LMDS.md §4):
+
+1. The policy starts as GP-MDS on the task's original DS (for ``lasa-arm-v1``: already
+   learned from the shape's demonstrations).
+2. Training episodes, each from a start drawn with the run's generator: the policy drives
+   the arm, the scripted teacher corrects it (:mod:`envs.teacher`), and the corrections
+   go into ``GPMDS.add_demonstration``: ``learning="online"`` when each correction ends
+   (during the episode), ``"episode"`` after the episode. The loop stops after the first
+   episode that succeeds with no intervention, or after ``max_episodes``.
+3. Evaluation without the teacher from the task's deterministic held-out starts.
+
+One ``np.random.Generator`` per run (from the seed, owned by the environment) draws the
+training starts and the noisy teacher's noise; the same seed gives the same result apart
+from the ``timings`` block.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from envs.hooks import NullHook, RunHook, StepRecord
+from envs.registry import make_task
+from envs.results import versions
+from envs.tasks.base import TaskEnv
+from envs.tasks.config import config_to_dict
+from envs.teacher import ScriptedTeacher
+
+__all__ = ["run_task"]
+
+Progress = Callable[[str], None]
+
+
+def _json_number(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def _clean(d: dict[str, Any]) -> dict[str, Any]:
+    return {k: _json_number(v) for k, v in d.items()}
+
+
+class _Run:
+    def __init__(self, env: TaskEnv, policy: Any, teacher: ScriptedTeacher, hook: RunHook):
+        self.env = env
+        self.policy = policy
+        self.teacher = teacher
+        self.hook = hook
+        self.log_steps = not isinstance(hook, NullHook)
+        self.online = env.task.config.learning == "online"
+        self.learn_s = 0.0
+        self.wall = {"train": 0.0, "eval": 0.0}
+        self.sim = {"train": 0.0, "eval": 0.0}
+        self.transit_s = 0.0
+        self.region = env.task.region()
+
+    def _learn(self, episode: int, corrections: list[Any]) -> int:
+        kept = 0
+        for c in corrections:
+            t0 = time.perf_counter()
+            kept += int(self.policy.add_demonstration(c.X, c.Xdot))
+            self.learn_s += time.perf_counter() - t0
+            self.hook.learning_update(episode, self.policy, self.region)
+        return kept
+
+    def episode(self, index: int, phase: str, start: np.ndarray) -> dict[str, Any]:
+        env, policy, hook = self.env, self.policy, self.hook
+        train = phase == "train"
+        env.teacher = self.teacher if train and self.teacher.enabled else None
+        t0 = time.perf_counter()
+        ts = env.reset(start)
+        t1 = time.perf_counter()
+        self.transit_s += t1 - t0
+        hook.episode_start(index, phase, env.data)
+        kept = 0
+        contact = False
+        steps = 0
+        while not ts.last():
+            x = ts.observation["ee_position"]
+            v = policy.velocity(x)
+            ts = env.step(v)
+            steps += 1
+            info = env.info
+            contact = contact or info.contact
+            if train and self.online and env.teacher is not None and not info.teacher_active:
+                done = self.teacher.take_finished()
+                if done:
+                    kept += self._learn(index, done)
+            if self.log_steps:
+                theta, kappa = policy.parameters(ts.observation["ee_position"])
+                hook.step(
+                    StepRecord(
+                        index,
+                        phase,
+                        info.time,
+                        ts.observation["ee_position"],
+                        info.achieved_velocity,
+                        info.commanded_velocity,
+                        info.policy_velocity,
+                        info.tracking_error,
+                        info.teacher_active,
+                        float(kappa),
+                        float(np.linalg.norm(theta)),
+                        info.success,
+                        info.contact,
+                    ),
+                    env.data,
+                )
+        t_end = float(env.data.time)
+        corrections: list[Any] = []
+        if env.teacher is not None:
+            self.teacher.end_episode(t_end)
+            corrections = self.teacher.episode_corrections
+            kept += self._learn(index, self.teacher.take_finished())
+        self.wall[phase] += time.perf_counter() - t1
+        self.sim[phase] += t_end
+        tracker = env.tracker
+        summary = {
+            "episode": index,
+            "phase": phase,
+            "start": np.round(start, 6).tolist(),
+            "success": bool(tracker.success),
+            "failure": env.failure,
+            "duration_s": t_end,
+            "steps": steps,
+            "contact": contact,
+            "interventions": len(corrections),
+            "correction_time_s": float(sum(c.duration for c in corrections)),
+            "correction_pairs": int(sum(len(c.X) for c in corrections)),
+            "points_added": kept,
+            "points_total": int(policy.n_points),
+            "metrics": _clean(tracker.metrics()),
+        }
+        hook.episode_end(index, phase, summary)
+        return summary
+
+
+def run_task(
+    name: str,
+    arm: str | None = None,
+    seed: int = 0,
+    teacher: str = "perfect",
+    config: Any = None,
+    *,
+    episodes: int | None = None,
+    hook: RunHook | None = None,
+    progress: Progress | None = None,
+) -> dict[str, Any]:
+    """Run the incremental loop on one task and return the result document.
+
+    Args:
+        name: task name (see :data:`envs.ALL`).
+        arm: ``"wam"`` or ``"kuka"``; None for the task's default arm.
+        seed: the run's seed.
+        teacher: teacher profile, one of :data:`envs.teacher.PROFILES`.
+        config: None, the task's config instance, or a dict of overrides.
+        episodes: overrides the config's ``max_episodes``.
+        hook: a :class:`envs.hooks.RunHook` (e.g. the rerun logger); None: no logging.
+        progress: called with one line of text per episode.
+
+    Returns:
+        A JSON-able dict: task, arm, seed, teacher, config (resolved), success,
+        episodes_to_success, correction_time_s, points_kept, metrics,
+        evaluation_success_rate, episodes, evaluation, timings, versions.
+
+    Raises:
+        UnknownNameError, ConfigError: bad task, arm, teacher or config, before anything
+            runs.
+    """
+    t_start = time.perf_counter()
+    if isinstance(config, dict) and episodes is not None:
+        config = {**config, "max_episodes": episodes}
+    elif episodes is not None:
+        config = {"max_episodes": episodes} if config is None else config
+        if not isinstance(config, dict):
+            import dataclasses
+
+            config = dataclasses.replace(config, max_episodes=episodes)
+    task = make_task(name, arm, config)
+    env = TaskEnv(task, seed=seed)
+    teach = ScriptedTeacher(teacher, task.config, env.rng, env.controller.config.control_dt)
+    policy = task.make_policy()
+    hook = NullHook() if hook is None else hook
+    say = progress or (lambda _line: None)
+    cfg = config_to_dict(task.config)
+    info = {
+        "config": cfg,
+        "geometry": task.geometry(),
+        "teacher": teacher,
+        "seed": int(seed),
+        "region": [a.tolist() for a in task.region()],
+    }
+    hook.run_start(task.name, task.arm, env.model, env.data, info)
+    run = _Run(env, policy, teach, hook)
+    setup_s = time.perf_counter() - t_start
+
+    episodes_out: list[dict[str, Any]] = []
+    to_success: int | None = None
+    for k in range(task.config.max_episodes):
+        start = task.training_start(env.rng)
+        s = run.episode(k, "train", start)
+        episodes_out.append(s)
+        say(
+            f"  train {k + 1}/{task.config.max_episodes}: "
+            f"{'success' if s['success'] else 'fail (' + s['failure'] + ')'}, "
+            f"{s['interventions']} correction(s) {s['correction_time_s']:.1f} s, "
+            f"{s['points_total']} points"
+        )
+        if s["success"] and s["interventions"] == 0:
+            to_success = k + 1
+            break
+
+    evaluation: list[dict[str, Any]] = []
+    n_train = len(episodes_out)
+    starts = task.eval_starts()
+    for j, start in enumerate(starts):
+        s = run.episode(n_train + j, "eval", start)
+        evaluation.append(s)
+    eval_rate = float(np.mean([e["success"] for e in evaluation]))
+    say(f"  eval: {sum(e['success'] for e in evaluation)}/{len(evaluation)} held-out starts")
+
+    metrics: dict[str, Any] = {}
+    keys = evaluation[0]["metrics"].keys() if evaluation else []
+    for key in keys:
+        vals = [e["metrics"][key] for e in evaluation]
+        nums = [float(v) for v in vals if isinstance(v, (int, float)) and not isinstance(v, bool)]
+        if nums:
+            metrics[f"eval_{key}_mean"] = float(np.mean(nums))
+            metrics[f"eval_{key}_max"] = float(np.max(nums))
+    metrics["eval_contact_rate"] = float(np.mean([e["contact"] for e in evaluation]))
+    metrics["train_episodes"] = n_train
+    metrics["train_interventions"] = int(sum(e["interventions"] for e in episodes_out))
+    metrics["correction_pairs"] = int(sum(e["correction_pairs"] for e in episodes_out))
+    metrics["first_episode_success"] = bool(episodes_out[0]["success"])
+
+    total = time.perf_counter() - t_start
+    timings = {
+        "total_s": total,
+        "setup_s": setup_s,
+        "transit_s": run.transit_s,
+        "learning_s": run.learn_s,
+        "train_wall_s": run.wall["train"],
+        "train_sim_s": run.sim["train"],
+        "eval_wall_s": run.wall["eval"],
+        "eval_sim_s": run.sim["eval"],
+        "real_time_factor_train": run.sim["train"] / max(run.wall["train"], 1e-9),
+        "real_time_factor_eval": run.sim["eval"] / max(run.wall["eval"], 1e-9),
+    }
+    result = {
+        "task": task.name,
+        "arm": task.arm,
+        "seed": int(seed),
+        "teacher": teacher,
+        "config": cfg,
+        "success": to_success is not None,
+        "episodes_to_success": to_success,
+        "correction_time_s": float(sum(e["correction_time_s"] for e in episodes_out)),
+        "points_kept": int(policy.n_points),
+        "metrics": metrics,
+        "evaluation_success_rate": eval_rate,
+        "episodes": episodes_out,
+        "evaluation": evaluation,
+        "timings": timings,
+        "versions": versions(),
+    }
+    hook.run_end(result)
+    return result

@@ -1,0 +1,102 @@
+"""The task registry: versioned task names, :data:`ALL` and :func:`load`."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from envs.exceptions import ConfigError, UnknownNameError
+
+__all__ = ["all_names", "get", "load", "register"]
+
+_TASKS: dict[str, type] = {}
+
+
+def register(name: str) -> Callable[[type], type]:
+    """Class decorator: register a :class:`envs.tasks.base.Task` under ``name``.
+
+    Raises:
+        ValueError: ``name`` is already registered.
+    """
+
+    def decorator(cls: type) -> type:
+        if name in _TASKS:
+            raise ValueError(f"task {name!r} is already registered (by {_TASKS[name].__name__})")
+        cls.name = name  # type: ignore[attr-defined]
+        _TASKS[name] = cls
+        return cls
+
+    return decorator
+
+
+def _ensure_loaded() -> None:
+    import envs.tasks  # noqa: F401  (the task modules register themselves)
+
+
+def all_names() -> tuple[str, ...]:
+    """Registered task names, sorted."""
+    _ensure_loaded()
+    return tuple(sorted(_TASKS))
+
+
+def get(name: str) -> type:
+    """The task class registered as ``name``.
+
+    Raises:
+        UnknownNameError: ``name`` is not registered; the message lists the valid names.
+    """
+    _ensure_loaded()
+    try:
+        return _TASKS[name]
+    except (KeyError, TypeError):
+        raise UnknownNameError(
+            f"unknown task {name!r}; available: {', '.join(sorted(_TASKS))}"
+        ) from None
+
+
+def make_task(name: str, arm: str | None = None, config: Any = None) -> Any:
+    """A :class:`envs.tasks.base.Task` (no simulation built).
+
+    Args:
+        name: a registered task name.
+        arm: the arm; None for the task's default arm.
+        config: None (defaults), a config instance, or a dict of overrides.
+    """
+    cls = get(name)
+    arm = cls.default_arm if arm is None else arm
+    base = cls.config_class()
+    if config is None:
+        cfg = base
+    elif isinstance(config, cls.config_class):
+        cfg = config
+    elif isinstance(config, dict):
+        from envs.tasks.config import override
+
+        cfg = override(base, config)
+    else:
+        raise ConfigError(
+            f"config must be None, a dict of overrides or a {cls.config_class.__name__}"
+        )
+    return cls(arm, cfg)
+
+
+def load(name: str, arm: str | None = None, seed: int = 0, config: Any = None) -> Any:
+    """Build a task's environment.
+
+    Args:
+        name: a registered task name (see :data:`envs.ALL`).
+        arm: ``"wam"`` or ``"kuka"``; None for the task's default arm.
+        seed: seed of the environment's ``np.random.Generator``.
+        config: None (defaults), the task's config instance, or a dict of overrides.
+
+    Returns:
+        An :class:`envs.tasks.base.TaskEnv` (a ``dm_env.Environment``).
+
+    Raises:
+        UnknownNameError: unknown task or arm (the message lists the valid ones).
+        ConfigError: malformed overrides or invalid geometry (unreachable points,
+            a start inside an obstacle).
+    """
+    from envs.tasks.base import TaskEnv
+
+    return TaskEnv(make_task(name, arm, config), seed=seed)

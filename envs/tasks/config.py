@@ -1,0 +1,132 @@
+"""Task configs: frozen dataclasses, overridden by ``key=value`` pairs with type checks."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+from typing import Any, TypeVar
+
+from envs.exceptions import ConfigError
+
+__all__ = ["config_to_dict", "load_overrides", "override"]
+
+C = TypeVar("C")
+
+
+def _number(value: Any, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{key} must be a number, got {value!r}")
+    if not math.isfinite(float(value)):
+        raise ConfigError(f"{key} must be finite, got {value!r}")
+    return float(value)
+
+
+def _coerce(value: Any, default: Any, key: str) -> Any:
+    """``value`` converted to the type of ``default`` (the field's default), or ConfigError."""
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key} must be true or false, got {value!r}")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, float) and value.is_integer():
+                return int(value)
+            raise ConfigError(f"{key} must be an integer, got {value!r}")
+        return value
+    if isinstance(default, float):
+        return _number(value, key)
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"{key} must be a string, got {value!r}")
+        return value
+    if isinstance(default, tuple):
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{key} must be a list, got {value!r}")
+        if default and isinstance(default[0], tuple):  # a list of vectors
+            n = len(default[0])
+            out = []
+            for i, item in enumerate(value):
+                if not isinstance(item, (list, tuple)) or len(item) != n:
+                    raise ConfigError(f"{key}[{i}] must be a list of {n} numbers, got {item!r}")
+                out.append(tuple(_number(v, f"{key}[{i}]") for v in item))
+            if not out:
+                raise ConfigError(f"{key} must not be empty")
+            return tuple(out)
+        if default and isinstance(default[0], str):
+            if not all(isinstance(v, str) for v in value):
+                raise ConfigError(f"{key} must be a list of strings, got {value!r}")
+            return tuple(value)
+        if default and isinstance(default[0], int) and not isinstance(default[0], bool):
+            if not all(isinstance(v, int) and not isinstance(v, bool) for v in value):
+                raise ConfigError(f"{key} must be a list of integers, got {value!r}")
+            return tuple(value)
+        if len(value) != len(default):
+            raise ConfigError(f"{key} must be a list of {len(default)} numbers, got {value!r}")
+        return tuple(_number(v, f"{key}[{i}]") for i, v in enumerate(value))
+    if default is None:  # optional vector: None or 3 numbers
+        if value is None:
+            return None
+        if not isinstance(value, (list, tuple)) or len(value) != 3:
+            raise ConfigError(f"{key} must be null or a list of 3 numbers, got {value!r}")
+        return tuple(_number(v, f"{key}[{i}]") for i, v in enumerate(value))
+    raise ConfigError(f"{key} cannot be overridden")  # pragma: no cover
+
+
+def override(config: C, overrides: dict[str, Any] | None) -> C:
+    """A copy of the frozen dataclass ``config`` with fields replaced, each type-checked.
+
+    Args:
+        config: a frozen config dataclass instance.
+        overrides: field name -> new value (JSON types: numbers, strings, booleans,
+            lists). Values are converted to the type of the field's default.
+
+    Returns:
+        The new config (its ``__post_init__`` validation has run).
+
+    Raises:
+        ConfigError: an unknown key (the message lists the valid ones), a wrong type, a
+            non-finite number, or a value the config rejects.
+    """
+    if not overrides:
+        return config
+    fields = {f.name: f for f in dataclasses.fields(config)}  # type: ignore[arg-type]
+    unknown = sorted(set(overrides) - set(fields))
+    if unknown:
+        raise ConfigError(
+            f"unknown config key(s) {', '.join(unknown)} for {type(config).__name__}; "
+            f"valid: {', '.join(fields)}"
+        )
+    defaults = type(config)()  # type: ignore[call-arg]
+    values = {}
+    for key, value in overrides.items():
+        values[key] = _coerce(value, getattr(defaults, key), key)
+    return dataclasses.replace(config, **values)  # type: ignore[type-var]
+
+
+def config_to_dict(config: Any) -> dict[str, Any]:
+    """The config as JSON-able values (tuples become lists)."""
+    return json.loads(json.dumps(dataclasses.asdict(config)))
+
+
+def load_overrides(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Read overrides from a JSON file holding one object of ``key: value`` pairs.
+
+    Raises:
+        ConfigError: the file is missing, not JSON, or not an object.
+    """
+    try:
+        with open(path) as fh:
+            data = json.load(fh, parse_constant=_reject_constant)
+    except OSError as exc:
+        raise ConfigError(f"cannot read config file {path}: {exc.strerror}") from exc
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"config file {path} is not valid JSON: {exc}") from exc
+    if not isinstance(data, dict):
+        raise ConfigError(f"config file {path} must hold a JSON object of key: value pairs")
+    return data
+
+
+def _reject_constant(name: str) -> Any:
+    raise ConfigError(f"non-finite number {name} in config")
