@@ -259,3 +259,54 @@ def test_lasa_recording_values(lasa_recording):
 def test_lasa_recording_passes_the_rerun_cli(lasa_recording):
     _rerun_cli_verify(lasa_recording)
     assert not [p for p in lasa_recording.parent.iterdir() if p.name.endswith(".tmp")]
+
+
+def _quat_rotate(q_xyzw: np.ndarray, v: np.ndarray) -> np.ndarray:
+    x, y, z, w = np.ravel(q_xyzw)
+    u = np.array([x, y, z])
+    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
+
+
+def test_logged_arm_geometry_matches_mujoco(tmp_path, strict_rerun):
+    """Body transform (logged) composed with the static capsule gives MuJoCo's capsule."""
+    import mujoco
+
+    from envs.hooks import StepRecord
+
+    bench = _bench()
+    s = bench.make_setup()
+    model, data = s["model"], s["data"]
+    mujoco.mj_resetDataKeyframe(model, data, s["key"])
+    data.qpos[:7] += np.random.default_rng(3).uniform(-0.5, 0.5, 7)
+    mujoco.mj_forward(model, data)
+    path = tmp_path / "pose.rrd"
+    hook = RerunHook(path, every=1)
+    hook.run_start("t", "kuka", model, data, {})
+    hook.episode_start(0, "eval", data)
+    z3 = np.zeros(3)
+    x = data.site_xpos[0].copy()
+    record = StepRecord(0, "eval", 0.002, x, z3, z3, z3, 0.0, False, 0.0, 0.0, False, False)
+    hook.step(record, data)
+    hook.episode_end(0, "eval", {})
+    hook.run_end({})
+    batches = {}
+    for chunk in RrdReader(path).stream():
+        if chunk.entity_path in ("/world/arm/link5", "/world/arm/link5/link5_collision"):
+            batches[chunk.entity_path] = chunk.to_record_batch()
+    body = batches["/world/arm/link5"]
+    t = np.ravel(body.column(body.schema.get_field_index("Transform3D:translation"))[0].as_py())
+    q = np.array(body.column(body.schema.get_field_index("Transform3D:quaternion"))[0].as_py())
+    cap = batches["/world/arm/link5/link5_collision"]
+
+    def col(name):
+        return cap.column(cap.schema.get_field_index(f"Capsules3D:{name}"))[0].as_py()[0]
+
+    length, start, cq = col("lengths"), np.array(col("translations")), np.array(col("quaternions"))
+    end = start + _quat_rotate(cq, np.array([0.0, 0.0, length]))
+    world = [t + _quat_rotate(q, p) for p in (start, end)]
+    g = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "arm/link5_collision")
+    h = model.geom_size[g][1]
+    axis = data.geom_xmat[g].reshape(3, 3)[:, 2]
+    expected = [data.geom_xpos[g] - h * axis, data.geom_xpos[g] + h * axis]
+    np.testing.assert_allclose(world, expected, atol=1e-5)
+    assert abs(col("radii") - model.geom_size[g][0]) < 1e-6
