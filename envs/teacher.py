@@ -2,11 +2,12 @@
 
 While an episode runs the teacher compares the end effector with the intent (the task's
 reference path or pattern, :class:`envs.tasks.base.Intent`). When the deviation from the
-path exceeds ``teacher_tolerance`` (where the intent is engaged), or the arm's clearance
-to an obstacle falls below ``teacher_contact_margin``, it takes over, as a kinesthetic
-correction would: it drives the arm back onto the intent and along it (pure pursuit) for
-at most ``teacher_correction_time``, within a total ``teacher_budget`` per episode, and
-records the (x, xdot) pairs it produced (one every ``record_every`` control steps).
+path exceeds ``teacher_tolerance`` (once the intent is engaged, after its ``engage_after``
+time), or the arm's clearance to an obstacle falls below ``teacher_contact_margin``, it
+takes over, as a kinesthetic correction would: it drives the arm back onto the intent and
+along it (pure pursuit) for at most ``teacher_correction_time``, within a total
+``teacher_budget`` per episode, and records the (x, xdot) pairs it produced (one every
+``record_every`` control steps).
 
 Profiles:
     ``perfect``: as above.
@@ -20,7 +21,6 @@ Profiles:
 
 from __future__ import annotations
 
-import math
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -140,7 +140,7 @@ class ScriptedTeacher:
             reason = ""
             if clearance < self.margin:
                 reason = "contact"
-            elif self._intent.engaged(x) and self._intent.path.distance(x) > self.tolerance:
+            elif self._intent.engaged(t) and self._intent.path.distance(x) > self.tolerance:
                 reason = "deviation"
             if not reason:
                 return v_policy, False
@@ -180,8 +180,3 @@ class ScriptedTeacher:
             self._finished.append(c)
             self.episode_corrections.append(c)
         self._X, self._V = [], []
-
-    @staticmethod
-    def speed_of(v: np.ndarray) -> float:
-        """|v| [m/s]."""
-        return math.sqrt(float(v @ v))

@@ -143,7 +143,9 @@ class TaskConfig:
             if not (math.isfinite(v) and v >= 0):
                 raise ConfigError(f"{name} must be a non-negative finite number, got {v!r}")
         if not 0.0 < self.teacher_late_blend <= 1.0:
-            raise ConfigError(f"teacher_late_blend must be in (0, 1], got {self.teacher_late_blend}")
+            raise ConfigError(
+                f"teacher_late_blend must be in (0, 1], got {self.teacher_late_blend}"
+            )
         if self.max_episodes < 1:
             raise ConfigError(f"max_episodes must be >= 1, got {self.max_episodes}")
         if self.record_every < 1:
@@ -161,16 +163,16 @@ class Intent(NamedTuple):
 
     Attributes:
         path: the reference path or pattern (:class:`ReferencePath`).
-        engage_below: the teacher only judges the deviation below this height [m]
-            (above it the approach is free); None: everywhere.
+        engage_after: the teacher judges the deviation from the path only from this
+            episode time on [s] (before it, the approach is free; contact still counts).
     """
 
     path: ReferencePath
-    engage_below: float | None = None
+    engage_after: float = 0.0
 
-    def engaged(self, x: np.ndarray) -> bool:
-        """Whether the deviation from the path counts at ``x`` (shape (3,), [m])."""
-        return self.engage_below is None or float(x[2]) < self.engage_below
+    def engaged(self, t: float) -> bool:
+        """Whether the deviation from the path counts at episode time ``t`` [s]."""
+        return t >= self.engage_after
 
 
 class Tracker(Protocol):
@@ -239,7 +241,8 @@ class Task(ABC):
             )
         if not isinstance(config, self.config_class):
             raise ConfigError(
-                f"task {self.name} needs a {self.config_class.__name__}, got {type(config).__name__}"
+                f"task {self.name} needs a {self.config_class.__name__}, "
+                f"got {type(config).__name__}"
             )
         self.arm = arm
         self.config = config
@@ -417,6 +420,7 @@ class TaskEnv(dm_env.Environment):
         self._intent: Intent | None = None
         self._start: np.ndarray | None = None
         self._v = np.zeros(3)
+        self._x = self.controller.ee_position
         self._slow_time = 0.0
         self._done = True
         self._info: StepInfo | None = None
@@ -461,6 +465,7 @@ class TaskEnv(dm_env.Environment):
         mujoco.mj_forward(m, d)
         ctrl.reset()
         self._start = start.copy()
+        self._x = ctrl.ee_position
         self._intent = task.intent(start)
         self._tracker = task.tracker(start)
         if self.teacher is not None:
@@ -486,7 +491,7 @@ class TaskEnv(dm_env.Environment):
         if v.shape != (3,) or not np.isfinite(v).all():
             raise InvalidCommandError(f"action must be finite of shape (3,), got {v!r}")
         ctrl, task = self.controller, self.task
-        x = ctrl.ee_position
+        x = self._x
         t = float(self.data.time)
         clearance = self._clearance()
         active = False
@@ -496,6 +501,7 @@ class TaskEnv(dm_env.Environment):
         status = ctrl.step(cmd)
         contact = self._contact()
         x_new = ctrl.ee_position
+        self._x = x_new
         t_new = float(self.data.time)
         self._v = status.achieved_velocity
         tracker = self._tracker
@@ -506,7 +512,7 @@ class TaskEnv(dm_env.Environment):
         if tracker.done:
             self._done = True
             self.failure = "" if tracker.success else getattr(tracker, "failure", "failed")
-        elif self._slow_time >= task.config.stall_time and not active:
+        elif self._slow_time >= task.config.stall_time and self._may_stall(t_new):
             self._done = True
             self.failure = "stalled"
         elif t_new >= task.config.time_limit - 1e-9:
@@ -564,9 +570,18 @@ class TaskEnv(dm_env.Environment):
         return self._done
 
     # ------------------------------------------------------------------ internals
+    def _may_stall(self, t: float) -> bool:
+        """A stall ends the episode unless a teacher could still step in."""
+        teacher = self.teacher
+        if teacher is None or not teacher.enabled:
+            return True
+        return not teacher.active and not (
+            teacher.time_used < teacher.budget and t < self.intent.engage_after
+        )
+
     def _observation(self) -> OrderedDict[str, np.ndarray]:
         return OrderedDict(
-            ee_position=self.controller.ee_position,
+            ee_position=self._x,
             ee_velocity=np.array(self._v),
             joint_positions=self.data.qpos[self._qadr].copy(),
         )

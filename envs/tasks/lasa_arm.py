@@ -204,7 +204,9 @@ class PlanarPolicy:
         """Velocities at points (N, 3) [m] -> (N, 3) [m/s]."""
         R = np.asarray(X, dtype=float) - self.origin
         G = self.model.velocity_batch((R @ self.basis) / self.scale)
-        V = self.speed * (G @ self.basis.T) - self.normal_gain * np.outer(R @ self.normal, self.normal)
+        V = self.speed * (G @ self.basis.T) - self.normal_gain * np.outer(
+            R @ self.normal, self.normal
+        )
         n = np.linalg.norm(V, axis=1)
         return V * np.minimum(1.0, self.max_speed / np.maximum(n, 1e-300))[:, None]
 
@@ -295,10 +297,7 @@ class LasaArm(Task):
         self.demo_points = self.demos_world.reshape(-1, 3)
         starts = lasa.protocol_starts(c.shape)
         idx = np.flatnonzero(starts.is_id)[: c.n_protocol_starts]
-        self._protocol = [
-            (self._to_world(starts.positions[i]), int(starts.reference_demo[i]), int(starts.sample_index[i]))
-            for i in idx
-        ]  # fmt: skip
+        self._protocol = [self._to_world(starts.positions[i]) for i in idx]
 
     def _to_world(self, p: np.ndarray) -> np.ndarray:
         return self.attractor + self.scale * (self.basis @ np.asarray(p, dtype=float))
@@ -353,7 +352,7 @@ class LasaArm(Task):
 
     def eval_starts(self) -> np.ndarray:
         held = [self.demos_world[5, 0], self.demos_world[6, 0]]
-        return np.array(held + [p for p, _, _ in self._protocol])
+        return np.array(held + self._protocol)
 
     def _reference(self, start: np.ndarray) -> np.ndarray:
         """The suffix of the demo nearest to ``start``, from its nearest sample, (K, 3)."""

@@ -2,8 +2,8 @@
 
 The original DS is linear to the spot (``tool_offset`` above the surface). The teacher's
 intent is an ellipse around the spot in the plane ``tool_offset`` above the surface,
-travelled at ``teacher_speed``; it judges the motion only once the end effector is within
-``engage_height`` of that plane (the approach from above is free). A demonstrated cycle
+travelled at ``teacher_speed``; it judges the motion only from ``engage_time`` on (the
+approach from above is free). A demonstrated cycle
 that encircles the attractor becomes a limit cycle of the reshaped DS (LMDS.md §1).
 
 Success: after ``transient_time``, ``n_cycles`` consecutive cycles (phase about the spot
@@ -22,7 +22,7 @@ import numpy as np
 
 from envs.exceptions import ConfigError
 from envs.registry import register
-from envs.scene import SceneConfig, SceneNames, SurfaceSpec, TargetSpec
+from envs.scene import SceneConfig, SurfaceSpec, TargetSpec
 from envs.tasks.base import Intent, Task, TaskConfig
 from envs.tasks.paths import ReferencePath
 
@@ -46,7 +46,8 @@ class PolishConfig(TaskConfig):
         pattern_semi_axes: the ellipse's semi-axes (a, b) [m].
         pattern_yaw: the ellipse's orientation (a axis from world x) [rad].
         pattern_direction: +1 counter-clockwise about +z, -1 clockwise.
-        engage_height: the teacher judges the motion below plane + this [m].
+        engage_time: the teacher judges the deviation from the pattern from this episode
+            time on [s].
         transient_time: cycles before this time do not count [s].
         n_cycles: consecutive good cycles needed.
         cycle_tolerance: largest distance to the ellipse within a good cycle [m].
@@ -68,7 +69,7 @@ class PolishConfig(TaskConfig):
     pattern_semi_axes: tuple[float, float] = (0.05, 0.03)
     pattern_yaw: float = 0.0
     pattern_direction: int = 1
-    engage_height: float = 0.03
+    engage_time: float = 2.0
     transient_time: float = 3.0
     n_cycles: int = 5
     cycle_tolerance: float = 0.01
@@ -92,7 +93,6 @@ class PolishConfig(TaskConfig):
         for name in (
             "surface_thickness",
             "tool_offset",
-            "engage_height",
             "cycle_tolerance",
             "height_tolerance",
             "period_tolerance",
@@ -212,7 +212,7 @@ class Polish(Task):
         cy, sy = math.cos(c.pattern_yaw), math.sin(c.pattern_yaw)
         self.axes = (np.array([cy, sy, 0.0]), np.array([-sy, cy, 0.0]))
         a, b = c.pattern_semi_axes
-        phi = np.linspace(0.0, 2.0 * math.pi, 720, endpoint=False) * c.pattern_direction
+        phi = np.linspace(0.0, 2.0 * math.pi, 360, endpoint=False) * c.pattern_direction
         self.pattern_2d = np.stack([a * np.cos(phi), b * np.sin(phi)], axis=1)
         e1, e2 = self.axes
         self.pattern = (
@@ -247,10 +247,6 @@ class Polish(Task):
             targets=(TargetSpec("spot", tuple(self.attractor), radius=0.005),),
         )
 
-    def avoid_geoms(self, names: SceneNames) -> tuple[str, ...]:
-        surface = (names.surface_geom,) if names.surface_geom else ()
-        return (*names.table_geoms, *surface)
-
     def original_ds(self) -> Any:
         from lmds import LinearDS
 
@@ -260,7 +256,7 @@ class Polish(Task):
     def intent(self, start: np.ndarray) -> Intent:
         return Intent(
             ReferencePath(self.pattern, closed=True),
-            engage_below=self.plane_z + self.config.engage_height,
+            engage_after=self.config.engage_time,
         )
 
     def tracker(self, start: np.ndarray) -> PolishTracker:
@@ -274,6 +270,6 @@ class Polish(Task):
                 "center": [*c.surface_center, c.surface_top - c.surface_thickness / 2],
                 "size": [*c.surface_half_size, c.surface_thickness / 2],
             },
-            "pattern": self.pattern[::8].tolist(),
+            "pattern": self.pattern[::4].tolist(),
             "obstacles": [],
         }

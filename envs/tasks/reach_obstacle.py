@@ -188,7 +188,9 @@ class ReachObstacle(Task):
                     quat=self.quat,
                 ),
             ),
-            targets=(TargetSpec("target", tuple(self.target), radius=self.config.success_tolerance),),
+            targets=(
+                TargetSpec("target", tuple(self.target), radius=self.config.success_tolerance),
+            ),
         )
 
     def original_ds(self) -> Any:
