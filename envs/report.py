@@ -537,7 +537,8 @@ def make_report(
     Args:
         results_dir: folder searched recursively for ``*.json`` result files.
         out_dir: where ``report.md`` and the PNGs go (created if needed); default
-            ``<results_dir>/report``. JSON files inside ``out_dir`` are not read.
+            ``<results_dir>/report``. When ``out_dir`` lies inside ``results_dir``, the
+            JSON files under it are not read.
 
     Returns:
         The path of ``report.md``.
@@ -548,10 +549,11 @@ def make_report(
     root = Path(results_dir)
     out = root / "report" if out_dir is None else Path(out_dir)
     found = load_results(root)
-    mine = out.resolve()
+    mine, base = out.resolve(), root.resolve()
+    nested = mine != base and mine.is_relative_to(base)  # e.g. the default <results>/report
 
     def outside(rel: str) -> bool:
-        return not (root / rel).resolve().is_relative_to(mine)
+        return not (nested and (root / rel).resolve().is_relative_to(mine))
 
     found.runs = [d for d in found.runs if outside(d["_file"])]
     found.lasa = [d for d in found.lasa if outside(d["_file"])]

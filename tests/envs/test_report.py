@@ -148,3 +148,9 @@ def test_learning_curve_values(results_dir):
 def test_missing_folder_raises(tmp_path):
     with pytest.raises(FileNotFoundError):
         make_report(tmp_path / "nope")
+
+
+def test_report_next_to_its_results(results_dir):
+    """An out_dir that holds the results folder still reads every result."""
+    text = make_report(results_dir, results_dir.parent).read_text()
+    assert "6 task run(s), 1 LASA result file(s)" in text
