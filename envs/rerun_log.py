@@ -690,6 +690,17 @@ class RerunHook:
 
         rec = self.rec
         self._set_time()
+        rec.log("plots/points_kept", rr.Scalars([float(model.n_points)]))
+        if model.dim != 3:
+            rec.log(
+                "log/run",
+                rr.TextLog(
+                    f"episode {episode}: field not drawn, the GP-MDS is {model.dim}-D "
+                    "(the world is 3-D)",
+                    level=rr.TextLogLevel.WARN,
+                ),
+            )
+            return
         lo = np.asarray(region[0], dtype=float).reshape(3)
         hi = np.asarray(region[1], dtype=float).reshape(3)
         lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
@@ -806,7 +817,6 @@ class RerunHook:
             "world/field/attractor",
             rr.Points3D([model.attractor], colors=[(0, 0, 0, 255)], radii=0.008, labels=["x*"]),
         )
-        rec.log("plots/points_kept", rr.Scalars([float(model.n_points)]))
 
     def episode_end(self, episode: int, phase: str, summary: dict[str, Any]) -> None:
         """Log the episode's path, its interventions and its summary numbers."""

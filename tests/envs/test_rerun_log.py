@@ -310,3 +310,21 @@ def test_logged_arm_geometry_matches_mujoco(tmp_path, strict_rerun):
     expected = [data.geom_xpos[g] - h * axis, data.geom_xpos[g] + h * axis]
     np.testing.assert_allclose(world, expected, atol=1e-5)
     assert abs(col("radii") - model.geom_size[g][0]) < 1e-6
+
+
+def test_two_dimensional_model_logs_points_kept_but_no_field(tmp_path, strict_rerun):
+    from lmds import GPMDS, LinearDS
+
+    bench = _bench()
+    s = bench.make_setup()
+    gp = GPMDS(LinearDS(np.zeros(2)))
+    t = np.linspace(0, 1, 30)[:, None]
+    gp.add_demonstration(np.hstack([1 - t, 0.3 * np.sin(3 * t)]), np.tile([-1.0, 0.5], (30, 1)))
+    path = tmp_path / "2d.rrd"
+    with RerunHook(path) as hook:
+        hook.run_start("t", "kuka", s["model"], s["data"], {})
+        hook.learning_update(0, gp, (np.zeros(3), np.ones(3)))
+    temporal, _, _ = _rows(path)
+    assert temporal["plots/points_kept"] == 1
+    assert temporal["log/run"] == 2  # run start and the warning
+    assert not [e for e in temporal if e.startswith("world/field")]
