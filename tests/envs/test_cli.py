@@ -1,0 +1,204 @@
+"""Tests of the lmds-bench subcommands list, run and suite (and that lasa stays light)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import types
+import typing
+
+import pytest
+
+from envs.cli import main
+
+FAST = ["--episodes", "2", "--set", "eval_starts=[[0.5, 0.1, 0.26]]"]
+TOP_KEYS = {
+    "task",
+    "arm",
+    "seed",
+    "config",
+    "success",
+    "episodes_to_success",
+    "correction_time_s",
+    "points_kept",
+    "metrics",
+    "evaluation_success_rate",
+    "timings",
+    "versions",
+}
+
+
+def test_lasa_does_not_import_mujoco():
+    code = (
+        "import sys, envs, envs.cli\n"
+        "envs.cli.build_parser().parse_args(['lasa', '--shapes', 'Sshape'])\n"
+        "assert 'mujoco' not in sys.modules, 'mujoco imported'\n"
+        "assert 'dm_control' not in sys.modules, 'dm_control imported'\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_list_prints_tasks_and_teachers(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    for name in ("reach-obstacle-v1", "polish-v1", "lasa-arm-v1", "perfect", "none"):
+        assert name in out
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["run", "reach-obstacle-v9"], "unknown task"),
+        (["run", "polish-v1", "--arm", "ur5"], "unknown arm"),
+        (["run", "polish-v1", "--teacher", "lazy"], "unknown teacher"),
+        (["run", "polish-v1", "--set", "nope=1"], "unknown config key"),
+        (["run", "polish-v1", "--set", "tool_offset"], "key=value"),
+        (["run", "polish-v1", "--set", "tool_offset=NaN"], "finite"),
+        (["run", "polish-v1", "--set", "tool_offset=[1, 2]"], "number"),
+        (["run", "reach-obstacle-v1", "--set", "target=[0.2, 0.0, 0.2]"], "unreachable"),
+        (
+            ["run", "reach-obstacle-v1", "--set", "eval_starts=[[0.58, 0.0, 0.2]]"],
+            "obstacle",
+        ),
+        (["suite", "--tasks", "polish-v1", "--arms", "ur5"], "unknown arm"),
+        (["suite", "--set", "nope=1"], "unknown config key"),
+    ],
+)
+def test_bad_input_fails_before_running_and_writes_nothing(tmp_path, capsys, argv, message):
+    out = tmp_path / "result.json"
+    with pytest.raises(SystemExit) as exc:
+        main([*argv, "--json", str(out)])
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_config_file_and_set(tmp_path, capsys):
+    cfg = tmp_path / "cfg.json"
+    cfg.write_text(json.dumps({"success_tolerance": "wide"}))
+    with pytest.raises(SystemExit):
+        main(["run", "reach-obstacle-v1", "--config", str(cfg)])
+    assert "must be a number" in capsys.readouterr().err
+    cfg.write_text("{not json")
+    with pytest.raises(SystemExit):
+        main(["run", "reach-obstacle-v1", "--config", str(cfg)])
+    assert "not valid JSON" in capsys.readouterr().err
+
+
+def _strip_timings(doc):
+    doc = dict(doc)
+    doc.pop("timings")
+    return doc
+
+
+def test_run_writes_the_result_and_same_seed_gives_the_same_json(tmp_path):
+    cfg = tmp_path / "cfg.json"
+    cfg.write_text(json.dumps({"success_tolerance": 0.012, "max_episodes": 5}))
+    docs = []
+    for name in ("a.json", "b.json"):
+        path = tmp_path / name
+        argv = ["run", "reach-obstacle-v1", "--seed", "4", "--config", str(cfg), *FAST]
+        assert main([*argv, "--json", str(path)]) == 0
+        docs.append(json.loads(path.read_text()))
+    a, b = docs
+    assert TOP_KEYS <= set(a)
+    assert a["task"] == "reach-obstacle-v1" and a["arm"] == "wam" and a["seed"] == 4
+    assert a["config"]["success_tolerance"] == 0.012  # from the file
+    assert a["config"]["max_episodes"] == 2  # --episodes wins over the file
+    assert isinstance(a["success"], bool)
+    assert a["points_kept"] > 0 and a["correction_time_s"] > 0  # the teacher corrected
+    assert a["evaluation_success_rate"] in (0.0, 1.0)
+    assert set(a["versions"]) >= {"mujoco", "mink", "numpy", "lmds-bench"}
+    assert a["timings"]["real_time_factor_eval"] > 0
+    assert _strip_timings(a) == _strip_timings(b)
+
+
+def test_run_with_the_none_teacher_is_the_failing_baseline(tmp_path, capsys):
+    path = tmp_path / "none.json"
+    assert main(["run", "reach-obstacle-v1", "--teacher", "none", *FAST, "--json", str(path)]) == 0
+    doc = json.loads(path.read_text())
+    assert doc["success"] is False and doc["episodes_to_success"] is None
+    assert doc["points_kept"] == 0 and doc["correction_time_s"] == 0.0
+    assert doc["evaluation_success_rate"] == 0.0
+    assert all(e["failure"] == "contact" for e in doc["episodes"])
+    assert "success no" in capsys.readouterr().out
+
+
+class _RecordingHook:
+    calls: typing.ClassVar[list[str]] = []
+
+    def __init__(self, path):
+        self.path = path
+        type(self).calls = []
+
+    def run_start(self, task, arm, model, data, info):
+        assert {"config", "geometry"} <= set(info)
+        self.calls.append("run_start")
+
+    def episode_start(self, episode, phase, data):
+        self.calls.append(f"episode_start:{phase}")
+
+    def step(self, record, data):
+        assert record.ee_position.shape == (3,)
+        if not self.calls[-1].startswith("step"):
+            self.calls.append("step")
+
+    def learning_update(self, episode, model, region):
+        assert region[0].shape == (3,)
+        self.calls.append("learning_update")
+
+    def episode_end(self, episode, phase, summary):
+        self.calls.append(f"episode_end:{phase}")
+
+    def run_end(self, result):
+        self.calls.append("run_end")
+
+
+def test_rerun_flag_drives_the_hook_in_the_documented_order(tmp_path, monkeypatch):
+    fake = types.ModuleType("envs.rerun_log")
+    fake.RerunHook = _RecordingHook
+    monkeypatch.setitem(sys.modules, "envs.rerun_log", fake)
+    argv = ["run", "reach-obstacle-v1", *FAST, "--rerun", str(tmp_path / "x.rrd")]
+    assert main(argv) == 0
+    calls = _RecordingHook.calls
+    assert calls[0] == "run_start" and calls[-1] == "run_end"
+    assert calls[1:4] == ["episode_start:train", "step", "learning_update"]
+    assert "episode_end:train" in calls and calls[-2] == "episode_end:eval"
+    assert calls.index("episode_start:eval") > calls.index("episode_end:train")
+
+
+def test_suite_runs_in_a_process_pool_and_writes_each_run(tmp_path, capsys):
+    out = tmp_path / "runs"
+    doc_path = tmp_path / "suite.json"
+    argv = [
+        "suite",
+        "--tasks",
+        "reach-obstacle-v1",
+        "--arms",
+        "wam,kuka",
+        "--teachers",
+        "none",
+        "--seeds",
+        "1",
+        "--set",
+        "eval_starts=[[0.5, 0.1, 0.26]]",
+        "--set",
+        "max_episodes=1",
+        "--out",
+        str(out),
+        "--json",
+        str(doc_path),
+    ]
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert "reach-obstacle-v1" in text and "wall time" in text
+    files = sorted(p.name for p in out.iterdir())
+    assert files == [
+        "reach-obstacle-v1_kuka_none_seed0.json",
+        "reach-obstacle-v1_wam_none_seed0.json",
+    ]
+    doc = json.loads(doc_path.read_text())
+    assert doc["workers"] == 2
+    assert [row["arm"] for row in doc["summary"]] == ["kuka", "wam"]
+    assert all(row["success_rate"] == 0.0 for row in doc["summary"])
