@@ -9,7 +9,8 @@ of documents:
   ``episodes_to_success`` and, optionally, ``config``, ``correction_time_s``,
   ``points_kept``, ``metrics``, ``evaluation_success_rate``, ``timings``, ``versions`` and a
   per-episode list ``episodes`` (``episode``, ``phase``, ``success``, ``corrections``,
-  ``points_kept``, tracking-error statistics). A document holding such runs in a list
+  ``points_kept`` or ``points_total``, ``correction_time_s``, tracking-error statistics at
+  the top level or in the episode's ``metrics``). A document holding such runs in a list
   (``runs`` or ``results``) counts as several runs.
 
 Every optional key may be missing; the page says what it could not show. Other JSON files
@@ -19,8 +20,9 @@ are listed as skipped. The page (``report.md``) and its plots go to ``out_dir``:
   success rate where runs report one;
 - ``episodes_to_success.png``: episodes to success per task and arm, one dot per run
   (runs that never succeeded drawn at the top as crosses);
-- ``learning_curves.png``: tracking error and points kept per episode (mean over seeds),
-  one panel per task, one line per arm;
+- ``learning_curves.png``: per training episode (mean over seeds), one column per task,
+  one line per arm: tracking error, points kept (``points_total`` or ``points_kept``) and
+  the teacher's correction time, each row drawn where the runs report it;
 - ``lasa_success.png``: LASA per shape and method: success rate (all starts), mean
   reference distance (OOD starts) and DTW.
 
@@ -130,15 +132,27 @@ def _num(value: Any) -> float | None:
 
 
 def _error_of(ep: dict[str, Any]) -> float | None:
-    """The episode's tracking error: a mean if given, else a median; dicts are looked into."""
-    for key in _ERROR_KEYS:
-        value = ep.get(key)
+    """The episode's tracking error: a mean if given, else a median; dicts (and the
+    episode's ``metrics``) are looked into."""
+    sources = [ep]
+    if isinstance(ep.get("metrics"), dict):
+        sources.append(ep["metrics"])
+    for key, src in ((k, d) for k in _ERROR_KEYS for d in sources):
+        value = src.get(key)
         if isinstance(value, dict):
             for sub in ("mean", "median", "p50"):
                 if _num(value.get(sub)) is not None:
                     return _num(value.get(sub))
         elif _num(value) is not None:
             return _num(value)
+    return None
+
+
+def _points_of(ep: dict[str, Any]) -> float | None:
+    """GP-MDS points after the episode (``points_total``, else ``points_kept``)."""
+    for key in ("points_total", "points_kept"):
+        if (v := _num(ep.get(key))) is not None:
+            return v
     return None
 
 
@@ -310,16 +324,30 @@ def _curves(rs: list[dict[str, Any]], getter: Any) -> tuple[np.ndarray, np.ndarr
 
 def _plot_learning_curves(runs: list[dict[str, Any]], path: Path) -> Path | None:
     plt = _pyplot()
+
     groups = _groups(runs)
     tasks = sorted({t for t, _ in groups})
     arms = sorted({a for _, a in groups})
     colors = _arm_colors(arms)
-    getters = {
+    all_getters = {
         "tracking error (mean per episode)": _error_of,
-        "points kept (after the episode)": lambda ep: _num(ep.get("points_kept")),
+        "points kept (after the episode)": _points_of,
+        "teacher's correction time [s]": lambda ep: _num(ep.get("correction_time_s")),
     }
+    getters = {
+        label: g
+        for label, g in all_getters.items()
+        if any(_curves(rs, g) is not None for rs in groups.values())
+    }
+    if not getters:
+        return None
+    rows = len(getters)
     fig, axes = plt.subplots(
-        2, len(tasks), figsize=(4.2 * len(tasks) + 0.5, 6.2), squeeze=False, sharex="col"
+        rows,
+        len(tasks),
+        figsize=(4.2 * len(tasks) + 0.5, 3.1 * rows),
+        squeeze=False,
+        sharex="col",
     )
     drawn = False
     for c, task in enumerate(tasks):
@@ -333,8 +361,14 @@ def _plot_learning_curves(runs: list[dict[str, Any]], path: Path) -> Path | None
                 ax.plot(*curve, "o-", color=colors[arm], label=arm, ms=3, lw=1.2)
             ax.set_title(f"{task}: {label}" if r_i == 0 else label, fontsize=9)
             ax.grid(alpha=0.3)
-            if r_i == 1:
-                ax.set_xlabel("episode")
+            if r_i == rows - 1:
+                ax.set_xlabel("training episode")
+                xs = [x for a in axes[:, c] for line in a.lines for x in line.get_xdata()]
+                if xs:
+                    lo, hi = int(min(xs)), int(max(xs))
+                    ax.set_xlim(lo - 0.5, hi + 0.5)
+                    step = max(1, (hi - lo) // 10 + 1)
+                    ax.set_xticks(range(lo, hi + 1, step))
             if r_i == 0 and _positive_data(ax):
                 ax.set_yscale("log")
             if ax.lines:
@@ -443,19 +477,27 @@ def _flat_numbers(d: Any, prefix: str = "") -> dict[str, float]:
 
 
 def _metrics_table(runs: list[dict[str, Any]]) -> list[str]:
-    flat = [(r, _flat_numbers(r.get("metrics"))) for r in runs]
-    keys = sorted({k for _, f in flat for k in f})
-    if not keys:
-        return []
-    keys = keys[:12]
-    lines = [
-        "| task | arm | seed | " + " | ".join(keys) + " |",
-        "|---|---|---|" + "---|" * len(keys),
-    ]
-    for r, f in flat:
-        cells = " | ".join(_fmt(f.get(k)) for k in keys)
-        lines.append(f"| {r['task']} | {r['arm']} | {_fmt(r.get('seed'))} | {cells} |")
-    return lines
+    """One table per task of the numbers in the runs' ``metrics`` (at most 16 columns)."""
+    out: list[str] = []
+    by_task: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for r in runs:
+        by_task[str(r["task"])].append(r)
+    for task, rs in sorted(by_task.items()):
+        flat = [(r, _flat_numbers(r.get("metrics"))) for r in rs]
+        keys = sorted({k for _, f in flat for k in f})[:16]
+        if not keys:
+            continue
+        out += [
+            f"`{task}`:",
+            "",
+            "| arm | seed | " + " | ".join(keys) + " |",
+            "|---|---|" + "---|" * len(keys),
+        ]
+        for r, f in sorted(flat, key=lambda rf: (str(rf[0]["arm"]), str(rf[0].get("seed")))):
+            cells = " | ".join(_fmt(f.get(k)) for k in keys)
+            out.append(f"| {r['arm']} | {_fmt(r.get('seed'))} | {cells} |")
+        out.append("")
+    return out
 
 
 def _lasa_section(doc: dict[str, Any]) -> list[str]:

@@ -939,7 +939,12 @@ class RerunHook:
         buf.n = 0
 
     def _log_task_geometry(self, info: dict[str, Any]) -> None:
-        """Point sets in ``info`` (top level and ``info['geometry']``) as task geometry."""
+        """Point sets in ``info`` (top level and ``info['geometry']``) as task geometry.
+
+        ``region`` ([lo, hi]) becomes a wireframe box; a point (3,) a point; a list of
+        points (N, 3) a line strip; a list of such lists (M, N, 3) M strips. Other values
+        (obstacles, surface) are skipped: the scene's geoms show them.
+        """
         import rerun as rr
 
         sources = [info]
@@ -951,13 +956,28 @@ class RerunHook:
                     arr = np.asarray(value, dtype=float)
                 except (TypeError, ValueError):
                     continue
+                if not np.all(np.isfinite(arr)):
+                    continue
                 path = f"world/task/{_part(key)}"
-                if arr.shape == (3,):
-                    self.rec.log(path, rr.Points3D([arr], radii=0.01, labels=[key]), static=True)
-                elif arr.ndim == 2 and arr.shape[1] == 3 and len(arr) >= 2:
-                    self.rec.log(
-                        path, rr.LineStrips3D([arr], radii=0.002, labels=[key]), static=True
+                if key == "region" and arr.shape == (2, 3):
+                    lo, hi = np.minimum(arr[0], arr[1]), np.maximum(arr[0], arr[1])
+                    arche: Any = rr.Boxes3D(
+                        mins=[lo],
+                        sizes=[hi - lo],
+                        colors=[(120, 120, 120, 255)],
+                        radii=0.001,
+                        labels=[key],
+                        show_labels=False,
                     )
+                elif arr.shape == (3,):
+                    arche = rr.Points3D([arr], radii=0.01, labels=[key])
+                elif arr.ndim == 2 and arr.shape[1] == 3 and len(arr) >= 2:
+                    arche = rr.LineStrips3D([arr], radii=0.002, labels=[key])
+                elif arr.ndim == 3 and arr.shape[2] == 3 and arr.shape[1] >= 2:
+                    arche = rr.LineStrips3D(list(arr), radii=0.0015)
+                else:
+                    continue
+                self.rec.log(path, arche, static=True)
 
     def _blueprint(self, geometry: _Geometry) -> Any:
         import rerun.blueprint as rrb

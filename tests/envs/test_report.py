@@ -101,7 +101,8 @@ def test_report_page_and_plots(results_dir):
         assert data[:8] == PNG_MAGIC and len(data) > 5000, name
     # one table row per run, with the missing values shown as dashes
     rows = [line for line in text.splitlines() if line.startswith("| reach-obstacle | wam |")]
-    assert len(rows) == 5  # two runs, the per-task summary line, two metrics rows
+    assert len(rows) == 3  # two runs and the per-task summary line
+    assert "`reach-obstacle`:" in text  # its metrics table
     assert "| reach-obstacle | wam | 2 | 1/2 | 2.0 |" in text
     assert "| lasa-arm | wam | 7 | no | – | – | – | – |" in text
     # the LASA table: both shapes, both methods, success rates as in the JSON
