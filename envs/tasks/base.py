@@ -618,7 +618,7 @@ class TaskEnv(dm_env.Environment):
                     return
                 if math.sqrt(float(self._v @ self._v)) < 2e-3:
                     return
-            v = 4.0 * e
+            v = 10.0 * e
             n = math.sqrt(float(v @ v))
             if n > 0.25:
                 v *= 0.25 / n

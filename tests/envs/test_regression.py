@@ -1,0 +1,97 @@
+"""CI regression of task success: each case runs a task on fast settings over several seeds.
+
+The cases, their thresholds and the rates measured when they were set are kept in
+``regression_thresholds.json`` next to this file. A case asserts
+
+- ``min_success_rate``: fraction of seeds whose incremental loop reached an episode that
+  succeeded without intervention (``success`` in the result), and
+  ``min_evaluation_success_rate``: mean over the seeds of the held-out evaluation success
+  rate, for the teacher-corrected cases;
+- ``max_success_rate`` / ``max_evaluation_success_rate`` for the baselines (the original
+  DS with the ``none`` teacher must keep failing reach-obstacle and polish).
+
+Cases marked ``"slow": true`` run with ``-m slow``. To re-measure the rates after a
+deliberate change: ``python tests/envs/test_regression.py [--all]`` rewrites the
+``measured`` entries (thresholds are edited by hand).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from envs.learning import run_task
+
+THRESHOLDS = Path(__file__).with_name("regression_thresholds.json")
+
+
+def _cases() -> list[dict[str, Any]]:
+    return json.loads(THRESHOLDS.read_text())["cases"]
+
+
+def _case_id(case: dict[str, Any]) -> str:
+    shape = case["overrides"].get("shape")
+    return f"{case['task']}-{case['arm']}-{case['teacher']}" + (f"-{shape}" if shape else "")
+
+
+def measure(case: dict[str, Any]) -> dict[str, Any]:
+    """Run a case over its seeds; its success rate, evaluation rate, episodes to success."""
+    results = [
+        run_task(case["task"], case["arm"], seed, case["teacher"], dict(case["overrides"]))
+        for seed in case["seeds"]
+    ]
+    ets = [r["episodes_to_success"] for r in results if r["episodes_to_success"] is not None]
+    return {
+        "success_rate": float(np.mean([r["success"] for r in results])),
+        "evaluation_success_rate": float(np.mean([r["evaluation_success_rate"] for r in results])),
+        "episodes_to_success_mean": float(np.mean(ets)) if ets else None,
+    }
+
+
+def _params() -> list[Any]:
+    out = []
+    for case in _cases():
+        marks = [pytest.mark.slow] if case.get("slow") else []
+        out.append(pytest.param(case, id=_case_id(case), marks=marks))
+    return out
+
+
+def test_thresholds_file_is_consistent():
+    cases = _cases()
+    assert len({_case_id(c) for c in cases}) == len(cases)
+    for case in cases:
+        bounds = {k for k in case if k.startswith(("min_", "max_"))}
+        assert bounds, f"{_case_id(case)} asserts nothing"
+        measured = case["measured"]
+        for key in bounds:
+            rate = measured[key.removeprefix("min_").removeprefix("max_")]
+            ok = rate >= case[key] if key.startswith("min_") else rate <= case[key]
+            assert ok, f"{_case_id(case)}: the measured {key} does not meet its own threshold"
+    baselines = {(c["task"], c["teacher"]) for c in cases if "max_success_rate" in c}
+    assert {("reach-obstacle-v1", "none"), ("polish-v1", "none")} <= baselines
+
+
+@pytest.mark.parametrize("case", _params())
+def test_task_success_meets_the_thresholds(case):
+    got = measure(case)
+    name = _case_id(case)
+    for key in ("success_rate", "evaluation_success_rate"):
+        if f"min_{key}" in case:
+            assert got[key] >= case[f"min_{key}"], f"{name}: {key} {got[key]:.2f} fell below"
+        if f"max_{key}" in case:
+            assert got[key] <= case[f"max_{key}"], f"{name}: {key} {got[key]:.2f} rose above"
+
+
+if __name__ == "__main__":  # re-measure: python tests/envs/test_regression.py [--all]
+    doc = json.loads(THRESHOLDS.read_text())
+    for case in doc["cases"]:
+        if case.get("slow") and "--all" not in sys.argv:
+            continue
+        case["measured"] = measure(case)
+        print(_case_id(case), case["measured"], flush=True)
+    THRESHOLDS.write_text(json.dumps(doc, indent=2) + "\n")
