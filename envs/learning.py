@@ -142,6 +142,12 @@ class _Run:
         return summary
 
 
+def _outcome(s: dict[str, Any]) -> str:
+    if not s["success"]:
+        return f"fail ({s['failure']})"
+    return "success with the teacher's help" if s["interventions"] else "success on its own"
+
+
 def run_task(
     name: str,
     arm: str | None = None,
@@ -209,7 +215,7 @@ def run_task(
         episodes_out.append(s)
         say(
             f"  train {k + 1}/{task.config.max_episodes}: "
-            f"{'success' if s['success'] else 'fail (' + s['failure'] + ')'}, "
+            f"{_outcome(s)}, "
             f"{s['interventions']} correction(s) {s['correction_time_s']:.1f} s, "
             f"{s['points_total']} points"
         )
