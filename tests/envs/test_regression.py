@@ -36,7 +36,9 @@ def _cases() -> list[dict[str, Any]]:
 
 def _case_id(case: dict[str, Any]) -> str:
     shape = case["overrides"].get("shape")
-    return f"{case['task']}-{case['arm']}-{case['teacher']}" + (f"-{shape}" if shape else "")
+    kind = "full" if case.get("slow") else "fast"
+    name = f"{case['task']}-{case['arm']}-{case['teacher']}-{kind}"
+    return name + (f"-{shape}" if shape else "")
 
 
 def measure(case: dict[str, Any]) -> dict[str, Any]:
