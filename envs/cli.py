@@ -395,9 +395,8 @@ def _cmd_suite(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from envs.exceptions import ConfigError
-    from envs.registry import all_names
+    from envs.registry import all_names, get
     from envs.results import versions, write_json_atomic
-    from envs.tasks.config import override
 
     tasks = list(all_names()) if args.tasks == "all" else [t for t in args.tasks.split(",") if t]
     arms = [a for a in args.arms.split(",") if a]
@@ -409,19 +408,16 @@ def _cmd_suite(args: argparse.Namespace) -> int:
     overrides = _overrides(args)
     if args.episodes is not None:
         overrides["max_episodes"] = args.episodes
+    fields = {t: set(get(t).config_class.__dataclass_fields__) for t in tasks}
+    unknown = sorted(set(overrides) - set().union(*fields.values()))
+    if unknown:
+        raise ConfigError(
+            f"unknown config key(s) {', '.join(unknown)} for every task; "
+            "`lmds-bench list --keys` prints the valid ones"
+        )
     jobs = []
     for task in tasks:
-        from envs.registry import get
-
-        cls = get(task)
-        valid = {f for f in cls.config_class.__dataclass_fields__}
-        mine = {k: v for k, v in overrides.items() if k in valid}
-        unknown = sorted(set(overrides) - set().union(*(
-            set(get(t).config_class.__dataclass_fields__) for t in tasks
-        )))  # fmt: skip
-        if unknown:
-            raise ConfigError(f"unknown config key(s) {', '.join(unknown)} for every task")
-        override(cls.config_class(), mine)
+        mine = {k: v for k, v in overrides.items() if k in fields[task]}
         for arm in arms:
             for teacher in teachers:
                 _check_job(task, arm, teacher, mine)

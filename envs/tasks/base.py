@@ -44,6 +44,9 @@ __all__ = [
 FLANGE_RADIUS = 0.05
 """Radius [m] kept between a start point and an obstacle box (the flange link's size)."""
 
+MAX_ACTION = 1.0
+"""Largest action component [m/s] :meth:`TaskEnv.step` accepts."""
+
 
 @dataclass(frozen=True)
 class TaskConfig:
@@ -366,7 +369,8 @@ class Task(ABC):
         self.check_points(self.eval_starts(), "an evaluation start", starts=True)
 
 
-def _box_rotation(quat: tuple[float, ...]) -> np.ndarray:
+def box_rotation(quat: tuple[float, ...]) -> np.ndarray:
+    """Rotation matrix (3, 3) of a unit quaternion (w, x, y, z)."""
     mat = np.empty(9)
     mujoco.mju_quat2Mat(mat, np.asarray(quat, dtype=float))
     return mat.reshape(3, 3)
@@ -435,8 +439,7 @@ class TaskEnv(dm_env.Environment):
         )
 
     def action_spec(self) -> specs.BoundedArray:
-        vmax = 1.0
-        return specs.BoundedArray((3,), np.float64, -vmax, vmax, "ee_velocity_command")
+        return specs.BoundedArray((3,), np.float64, -MAX_ACTION, MAX_ACTION, "ee_velocity_command")
 
     def reset(self, start: np.ndarray | None = None) -> dm_env.TimeStep:
         """Start an episode.
@@ -490,6 +493,10 @@ class TaskEnv(dm_env.Environment):
             raise InvalidCommandError(f"action must be 3 numbers, got {action!r}") from exc
         if v.shape != (3,) or not np.isfinite(v).all():
             raise InvalidCommandError(f"action must be finite of shape (3,), got {v!r}")
+        if np.abs(v).max() > MAX_ACTION:
+            raise InvalidCommandError(
+                f"action components must be within +-{MAX_ACTION} m/s, got {v.tolist()}"
+            )
         ctrl, task = self.controller, self.task
         x = self._x
         t = float(self.data.time)
@@ -628,20 +635,3 @@ class TaskEnv(dm_env.Environment):
             f"could not bring the end effector to {np.round(target, 4).tolist()} "
             f"(still {math.sqrt(float(e @ e)) * 1e3:.1f} mm away)"
         )
-
-
-def box_rotation(quat: tuple[float, ...]) -> np.ndarray:
-    """Rotation matrix (3, 3) of a unit quaternion (w, x, y, z)."""
-    return _box_rotation(quat)
-
-
-def task_arms(task_cls: type[Task]) -> tuple[str, ...]:
-    """The arms a task class supports."""
-    return tuple(task_cls.arms)
-
-
-def check_arm(name: str) -> str:
-    """``name`` if it is an arm, else UnknownNameError listing the arms."""
-    if name not in ARMS:
-        raise UnknownNameError(f"unknown arm {name!r}; available: {', '.join(ARMS)}")
-    return name

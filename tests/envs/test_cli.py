@@ -202,3 +202,22 @@ def test_suite_runs_in_a_process_pool_and_writes_each_run(tmp_path, capsys):
     assert doc["workers"] == 2
     assert [row["arm"] for row in doc["summary"]] == ["kuka", "wam"]
     assert all(row["success_rate"] == 0.0 for row in doc["summary"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("task", "teacher", "overrides"),
+    [
+        ("polish-v1", "noisy", {"eval_starts": [[0.6, -0.02, 0.27]]}),
+        ("lasa-arm-v1", "noisy", {"n_protocol_starts": 1}),
+        ("reach-obstacle-v1", "late", {}),
+    ],
+)
+def test_same_seed_gives_the_same_result_with_random_teachers(task, teacher, overrides):
+    from envs.learning import run_task
+
+    a, b = (run_task(task, "kuka", 7, teacher, dict(overrides)) for _ in range(2))
+    assert _strip_timings(a) == _strip_timings(b)
+    c = run_task(task, "kuka", 8, teacher, dict(overrides))
+    if teacher == "noisy" and a["correction_time_s"] > 0:
+        assert _strip_timings(c) != _strip_timings(a)

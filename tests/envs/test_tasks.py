@@ -115,6 +115,8 @@ def test_environment_specs_and_info(reach_env):
         env.step(np.array([np.nan, 0.0, 0.0]))
     with pytest.raises(InvalidCommandError):
         env.step(np.zeros(2))
+    with pytest.raises(InvalidCommandError, match="within"):
+        env.step(np.array([2.0, 0.0, 0.0]))
 
 
 def test_straight_reach_hits_the_obstacle(reach_env):
