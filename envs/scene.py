@@ -14,11 +14,17 @@ Example:
 from __future__ import annotations
 
 import math
+import os
 import re
 from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
+
+# The suite never renders through dm_control; without a display its default OpenGL
+# probe warns (GLFW: no DISPLAY). A user's own MUJOCO_GL setting wins.
+os.environ.setdefault("MUJOCO_GL", "disable")
+
 from dm_control import mjcf
 
 from envs.arms import ARMS, Pose, arm_spec, file_base_pose

@@ -13,7 +13,7 @@ fi
 .venv/bin/python -m pip install -q -e '.[dev]'
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .
-export MUJOCO_GL=${MUJOCO_GL:-egl}
+export MUJOCO_GL=${MUJOCO_GL:-disable}  # nothing renders; no OpenGL needed
 if [ "$#" -eq 0 ]; then
   set -- -m "not slow"
 fi
