@@ -223,7 +223,13 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
         default="perfect",
         help=f"teacher profile: {', '.join(PROFILES)} (default perfect; none = the baseline)",
     )
-    p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], help="override")
+    p.add_argument(
+        "--set",
+        metavar="KEY=VALUE",
+        action="append",
+        default=[],
+        help="override one config value (repeatable; see below)",
+    )
     p.add_argument("--config", metavar="FILE.json", help="overrides from a JSON file")
     p.add_argument("--json", metavar="PATH", help="write the result as JSON (atomically)")
     p.add_argument("--rerun", metavar="PATH.rrd", help="write a rerun recording of the run")
@@ -322,7 +328,13 @@ def _add_suite(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1 per combination (default 3)")
     p.add_argument("--episodes", type=int, help="most training episodes per run")
-    p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], help="override")
+    p.add_argument(
+        "--set",
+        metavar="KEY=VALUE",
+        action="append",
+        default=[],
+        help="override one config value (repeatable; see below)",
+    )
     p.add_argument("--config", metavar="FILE.json", help="overrides from a JSON file")
     p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     p.add_argument("--json", metavar="PATH", help="write all results and the summary as JSON")

@@ -7,7 +7,7 @@ from typing import Any
 
 from envs.exceptions import ConfigError, UnknownNameError
 
-__all__ = ["all_names", "get", "load", "register"]
+__all__ = ["all_names", "get", "load", "make_task", "register"]
 
 _TASKS: dict[str, type] = {}
 

@@ -26,6 +26,16 @@ def test_registry_lists_the_versioned_tasks():
         assert get(name).name == name
 
 
+def test_public_names_exist():
+    import envs.registry
+    import envs.tasks
+    import envs.teacher
+
+    for module in (envs, envs.tasks, envs.registry, envs.teacher):
+        for name in module.__all__:
+            assert getattr(module, name) is not None, f"{module.__name__}.{name}"
+
+
 def test_load_unknown_task_lists_the_valid_names():
     with pytest.raises(UnknownNameError) as err:
         envs.load("reach-obstacle-v0")
