@@ -229,11 +229,13 @@ class Polish(Task):
         hi = np.asarray(c.surface_center) + np.asarray(c.surface_half_size)
         if np.any(self.pattern[:, :2] < lo) or np.any(self.pattern[:, :2] > hi):
             raise ConfigError("the pattern must lie over the surface")
-        for s in np.vstack([self.eval_starts(), [c.train_start_center]]):
-            if s[2] - np.asarray(c.train_start_half_size)[2] <= c.surface_top + 0.02:
-                raise ConfigError(
-                    f"start {np.round(s, 4).tolist()} is inside or too close to the surface"
-                )
+        lowest_train = c.train_start_center[2] - c.train_start_half_size[2]
+        lows = [*(float(z) for z in self.eval_starts()[:, 2]), lowest_train]
+        if min(lows) <= c.surface_top + 0.02:
+            raise ConfigError(
+                f"a start at z = {min(lows):.3f} m is inside or within 2 cm of the surface "
+                f"(top at {c.surface_top} m)"
+            )
 
     def scene_config(self) -> SceneConfig:
         c = self.config

@@ -38,8 +38,9 @@ class ReachObstacleConfig(TaskConfig):
         success_tolerance: end-effector distance to the target that counts as reached [m].
         obstacle_fraction: where along the straight line (training-start centre to
             target) the wall stands, in (0, 1).
-        obstacle_pos: explicit wall centre (3,) [m]; null places it automatically (on the
-            table, at ``obstacle_fraction`` of the straight line).
+        obstacle_pos: explicit box centre (3,) [m] (its top stays at ``obstacle_top``);
+            null places the wall automatically: standing on the table, at
+            ``obstacle_fraction`` of the straight line.
         obstacle_half_thickness: half thickness along the line [m].
         obstacle_half_width: half width across the line [m].
         obstacle_top: height of the wall's top [m] (it stands on the table, z = 0).
@@ -158,11 +159,14 @@ class ReachObstacle(Task):
         else:
             pos = np.asarray(c.obstacle_pos, dtype=float)
         self.obstacle_pos = pos
+        half_height = c.obstacle_top - pos[2]
+        if half_height <= 0:
+            raise ConfigError(
+                f"obstacle_pos z ({pos[2]} m) must be below obstacle_top ({c.obstacle_top} m)"
+            )
         self.obstacle_half = np.array(
-            [c.obstacle_half_thickness, c.obstacle_half_width, c.obstacle_top / 2]
+            [c.obstacle_half_thickness, c.obstacle_half_width, half_height]
         )
-        if c.obstacle_pos is not None:
-            self.obstacle_half[2] = max(c.obstacle_top - (pos[2] - c.obstacle_top / 2), 1e-3)
         self.obstacle_rot = box_rotation(self.quat)
         self.top = float(pos[2] + self.obstacle_half[2])
 

@@ -99,8 +99,15 @@ def test_unreachable_target_and_start_in_obstacle_are_refused():
         make_task("reach-obstacle-v1", config={"eval_starts": [inside.tolist()]})
     with pytest.raises(ConfigError, match="unreachable"):
         make_task("polish-v1", config={"pattern_semi_axes": [0.2, 0.03]})
+    with pytest.raises(ConfigError, match="surface"):
+        make_task("polish-v1", config={"eval_starts": [[0.58, 0.0, 0.2]]})
+    with pytest.raises(ConfigError, match="below obstacle_top"):
+        make_task("reach-obstacle-v1", config={"obstacle_pos": [0.58, 0.0, 0.3]})
     with pytest.raises(UnknownNameError, match="Sshape"):
         make_task("lasa-arm-v1", config={"shape": "NoShape"})
+    moved = make_task("reach-obstacle-v1", config={"obstacle_pos": [0.6, 0.0, 0.1]})
+    np.testing.assert_allclose(moved.obstacle_pos, [0.6, 0.0, 0.1])
+    assert moved.top == pytest.approx(moved.config.obstacle_top)
 
 
 # ------------------------------------------------------------------ environment
