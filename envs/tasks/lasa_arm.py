@@ -210,11 +210,14 @@ class PlanarPolicy:
         n = np.linalg.norm(V, axis=1)
         return V * np.minimum(1.0, self.max_speed / np.maximum(n, 1e-300))[:, None]
 
-    def parameters(self, x: np.ndarray) -> tuple[np.ndarray, float]:
-        """(theta as an axis-angle vector (3,) about the plane normal [rad], kappa)."""
+    def parameters(self, x: np.ndarray) -> Any:
+        """The modulation at ``x`` (3,) [m]: theta as an axis-angle vector (3,) about the
+        plane normal [rad], and kappa (an ``lmds.ModulationParameters``)."""
+        from lmds import ModulationParameters
+
         p = ((np.asarray(x, dtype=float) - self.origin) @ self.basis) / self.scale
         theta, kappa = self.model.parameters(p)
-        return float(theta[0]) * self.normal, float(kappa)
+        return ModulationParameters(float(theta[0]) * self.normal, float(kappa))
 
     def add_demonstration(self, X: np.ndarray, Xdot: np.ndarray) -> int:
         """Add world pairs (N, 3) [m], (N, 3) [m/s], projected into the plane."""
