@@ -8,6 +8,7 @@ import sys
 import types
 import typing
 
+import numpy as np
 import pytest
 
 from envs.cli import main
@@ -221,3 +222,24 @@ def test_same_seed_gives_the_same_result_with_random_teachers(task, teacher, ove
     c = run_task(task, "kuka", 8, teacher, dict(overrides))
     if teacher == "noisy" and a["correction_time_s"] > 0:
         assert _strip_timings(c) != _strip_timings(a)
+
+
+def test_hook_sees_the_planar_policy_of_lasa_arm():
+    from envs.hooks import NullHook
+    from envs.learning import run_task
+
+    class Steps(NullHook):
+        def __init__(self):
+            self.kappas = []
+            self.angles = []
+
+        def step(self, record, data):
+            self.kappas.append(record.kappa)
+            self.angles.append(record.rotation_angle)
+
+    hook = Steps()
+    overrides = {"n_protocol_starts": 0, "max_episodes": 1}
+    run_task("lasa-arm-v1", "kuka", 0, "none", overrides, hook=hook)
+    kappa = np.array(hook.kappas)
+    assert len(kappa) > 1000 and np.isfinite(kappa).all() and (kappa > -1).all()
+    assert max(hook.angles) > 0.1  # the learned modulation rotates the linear DS
