@@ -53,7 +53,7 @@ class _Run:
         self.policy = policy
         self.teacher = teacher
         self.hook = hook
-        self.log_steps = not isinstance(hook, NullHook)
+        self.log_steps = type(hook) is not NullHook  # subclasses may keep steps
         self.online = env.task.config.learning == "online"
         self.learn_s = 0.0
         self.wall = {"train": 0.0, "eval": 0.0}
