@@ -5,6 +5,7 @@ Subcommands:
     list    the MuJoCo tasks, their arms and the teacher profiles
     run     one task on one arm: teacher-corrected episodes, then the held-out evaluation
     suite   every task x arm x teacher over several seeds, in parallel, with a summary
+    report  a markdown page with PNG plots from the JSON results in a folder
 
 Bad input (unknown task, arm or teacher, malformed overrides, unreachable geometry) is
 reported before anything runs, with exit status 2, and leaves no result files.
@@ -477,6 +478,37 @@ def _cmd_suite(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------------- report
+def _add_report(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "report",
+        help="a markdown report with PNG plots from JSON results",
+        description=(
+            "Read every *.json result under RESULTS_DIR (from `lasa --json`, `run --json`, "
+            "`suite --json`/`--out`) and write report.md with PNG plots: success per task and "
+            "arm, episodes to success, learning curves (tracking error, points kept), and the "
+            "LASA table. Files that are not results are listed as skipped."
+        ),
+    )
+    p.add_argument("results_dir", metavar="RESULTS_DIR", help="folder with JSON results")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: RESULTS_DIR/report)")
+    p.set_defaults(func=_cmd_report)
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from envs.exceptions import ConfigError
+
+    if not Path(args.results_dir).is_dir():
+        raise ConfigError(f"RESULTS_DIR {args.results_dir!r} is not a folder")
+    from envs.report import make_report
+
+    path = make_report(args.results_dir, args.out)
+    print(f"wrote {path}")
+    return 0
+
+
 # ---------------------------------------------------------------------------- main
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``lmds-bench``."""
@@ -484,7 +516,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="lmds-bench",
         description=(
             "Incremental motion learning with Locally Modulated Dynamical Systems (GP-MDS): "
-            "the LASA benchmark and MuJoCo tasks on 7-DoF arms (list, run, suite)."
+            "the LASA benchmark and MuJoCo tasks on 7-DoF arms (list, run, suite, report)."
         ),
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -492,6 +524,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_list(sub)
     _add_run(sub)
     _add_suite(sub)
+    _add_report(sub)
     return parser
 
 

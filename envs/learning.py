@@ -82,6 +82,8 @@ class _Run:
         kept = 0
         contact = False
         steps = 0
+        err_sum = 0.0
+        err_max = 0.0
         while not ts.last():
             x = ts.observation["ee_position"]
             v = policy.velocity(x)
@@ -89,6 +91,8 @@ class _Run:
             steps += 1
             info = env.info
             contact = contact or info.contact
+            err_sum += info.tracking_error
+            err_max = max(err_max, info.tracking_error)
             if train and self.online and env.teacher is not None and not info.teacher_active:
                 done = self.teacher.take_finished()
                 if done:
@@ -136,6 +140,8 @@ class _Run:
             "correction_pairs": int(sum(len(c.X) for c in corrections)),
             "points_added": kept,
             "points_total": int(policy.n_points),
+            "tracking_error_mean": err_sum / max(steps, 1),
+            "tracking_error_max": err_max,
             "metrics": _clean(tracker.metrics()),
         }
         hook.episode_end(index, phase, summary)
@@ -204,7 +210,30 @@ def run_task(
         "region": [a.tolist() for a in task.region()],
     }
     hook.run_start(task.name, task.arm, env.model, env.data, info)
+    try:
+        return _run_loop(task, env, policy, teach, hook, teacher, seed, cfg, say, t_start)
+    except BaseException:
+        abort = getattr(hook, "abort", None)  # e.g. RerunHook: leave no partial recording
+        if abort is not None:
+            abort()
+        raise
+
+
+def _run_loop(
+    task: Any,
+    env: Any,
+    policy: Any,
+    teach: Any,
+    hook: Any,
+    teacher: str,
+    seed: int,
+    cfg: dict[str, Any],
+    say: Any,
+    t_start: float,
+) -> dict[str, Any]:
     run = _Run(env, policy, teach, hook)
+    if policy.n_points:  # a policy learned before any episode (lasa-arm): show its field
+        hook.learning_update(0, policy, run.region)
     setup_s = time.perf_counter() - t_start
 
     episodes_out: list[dict[str, Any]] = []

@@ -203,6 +203,25 @@ def test_suite_runs_in_a_process_pool_and_writes_each_run(tmp_path, capsys):
     assert doc["workers"] == 2
     assert [row["arm"] for row in doc["summary"]] == ["kuka", "wam"]
     assert all(row["success_rate"] == 0.0 for row in doc["summary"])
+    run_doc = json.loads((out / files[0]).read_text())
+    for ep in run_doc["episodes"] + run_doc["evaluation"]:
+        assert 0.0 <= ep["tracking_error_mean"] <= ep["tracking_error_max"]
+
+    # the static report from the suite's files
+    assert main(["report", str(out), "--out", str(tmp_path / "rep")]) == 0
+    report = (tmp_path / "rep" / "report.md").read_text()
+    assert "reach-obstacle-v1" in report and "kuka" in report and "wam" in report
+    pngs = sorted(p.name for p in (tmp_path / "rep").glob("*.png"))
+    assert "success.png" in pngs
+    for png in pngs:
+        assert (tmp_path / "rep" / png).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_report_of_a_missing_folder_is_a_clear_error(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["report", str(tmp_path / "missing")])
+    assert exc.value.code == 2
+    assert "is not a folder" in capsys.readouterr().err
 
 
 @pytest.mark.slow
