@@ -62,11 +62,14 @@ class Report:
         runs: task-run documents, each with ``_file`` (path relative to the results folder).
         lasa: LASA documents, each with ``_file``.
         skipped: (relative path, reason) of the JSON files not used.
+        duplicates: (relative path, first file) of runs already read from another file
+            (same task, arm, teacher, seed and config), counted once.
     """
 
     runs: list[dict[str, Any]] = field(default_factory=list)
     lasa: list[dict[str, Any]] = field(default_factory=list)
     skipped: list[tuple[str, str]] = field(default_factory=list)
+    duplicates: list[tuple[str, str]] = field(default_factory=list)
 
 
 def _is_run(doc: Any) -> bool:
@@ -98,6 +101,21 @@ def load_results(results_dir: str | os.PathLike[str]) -> Report:
     if not root.is_dir():
         raise FileNotFoundError(f"results folder {root} does not exist")
     report = Report()
+    seen: dict[str, str] = {}
+
+    def add_run(run: dict[str, Any], rel: str) -> None:
+        # A suite writes each run twice (--out DIR and --json): count it once.
+        key = json.dumps(
+            {k: run.get(k) for k in ("task", "arm", "teacher", "seed", "config")},
+            sort_keys=True,
+            default=str,
+        )
+        if key in seen:
+            report.duplicates.append((rel, seen[key]))
+            return
+        seen[key] = rel
+        report.runs.append({**run, "_file": rel})
+
     for path in sorted(root.rglob("*.json")):
         rel = str(path.relative_to(root))
         try:
@@ -108,14 +126,15 @@ def load_results(results_dir: str | os.PathLike[str]) -> Report:
         if _is_lasa(doc):
             report.lasa.append({**doc, "_file": rel})
         elif _is_run(doc):
-            report.runs.append({**doc, "_file": rel})
+            add_run(doc, rel)
         elif isinstance(doc, dict) and any(
             isinstance(doc.get(k), list) and any(_is_run(r) for r in doc[k])
             for k in ("runs", "results")
         ):
             key = "runs" if isinstance(doc.get("runs"), list) else "results"
-            runs = [r for r in doc[key] if _is_run(r)]
-            report.runs.extend({**r, "_file": rel} for r in runs)
+            for r in doc[key]:
+                if _is_run(r):
+                    add_run(r, rel)
         else:
             report.skipped.append((rel, "neither a task run nor LASA results"))
     return report
@@ -167,6 +186,11 @@ def _success_of(run: dict[str, Any]) -> bool | None:
     return None
 
 
+def _seed_key(run: dict[str, Any]) -> tuple[int, str]:
+    seed = run.get("seed")
+    return (seed, "") if isinstance(seed, int) else (1 << 62, str(seed))
+
+
 def _fmt(value: Any, spec: str = ".3g") -> str:
     if value is None:
         return "–"
@@ -184,10 +208,17 @@ def _pct(value: Any) -> str:
     return "–" if v is None else f"{v:.0%}"
 
 
+def _task_label(run: dict[str, Any]) -> str:
+    """The task name, with the teacher profile where the run names one."""
+    teacher = run.get("teacher")
+    return f"{run['task']} / {teacher}" if teacher else str(run["task"])
+
+
 def _groups(runs: Iterable[dict[str, Any]]) -> dict[tuple[str, str], list[dict[str, Any]]]:
+    """Runs grouped by (task / teacher, arm): runs with different teachers never mix."""
     out: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
     for r in runs:
-        out[(str(r["task"]), str(r["arm"]))].append(r)
+        out[(_task_label(r), str(r["arm"]))].append(r)
     return dict(sorted(out.items()))
 
 
@@ -428,20 +459,24 @@ def _plot_lasa(rows: list[dict[str, Any]], path: Path) -> Path:
 # ---------------------------------------------------------------------------- markdown
 def _runs_section(runs: list[dict[str, Any]]) -> list[str]:
     lines = [
-        "| task | arm | seed | success | episodes to success | eval. success | points kept | "
-        "correction time [s] | file |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| task | arm | teacher | seed | success | episodes to success | eval. success | "
+        "points kept | correction time [s] | file |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for r in sorted(runs, key=lambda r: (str(r["task"]), str(r["arm"]), str(r.get("seed")))):
+    order = sorted(
+        runs, key=lambda r: (str(r["task"]), str(r["arm"]), str(r.get("teacher")), _seed_key(r))
+    )
+    for r in order:
         lines.append(
-            f"| {r['task']} | {r['arm']} | {_fmt(r.get('seed'))} | {_fmt(_success_of(r))} | "
+            f"| {r['task']} | {r['arm']} | {r.get('teacher', '–')} | {_fmt(r.get('seed'))} | "
+            f"{_fmt(_success_of(r))} | "
             f"{_fmt(r.get('episodes_to_success'))} | {_pct(r.get('evaluation_success_rate'))} | "
             f"{_fmt(r.get('points_kept'))} | {_fmt(r.get('correction_time_s'))} | "
             f"`{r['_file']}` |"
         )
-    lines += ["", "Per task and arm (over seeds):", ""]
+    lines += ["", "Per task, teacher and arm (over seeds):", ""]
     lines += [
-        "| task | arm | runs | successful | episodes to success (median) | "
+        "| task / teacher | arm | runs | successful | episodes to success (median) | "
         "eval. success (mean) | points kept (mean) |",
         "|---|---|---|---|---|---|---|",
     ]
@@ -604,7 +639,12 @@ def make_report(
     md: list[str] = ["# lmds-bench results", ""]
     md.append(
         f"From `{root}`: {len(found.runs)} task run(s), {len(found.lasa)} LASA result file(s)"
-        + (f", {len(found.skipped)} file(s) skipped." if found.skipped else ".")
+        + (f", {len(found.skipped)} file(s) skipped" if found.skipped else "")
+        + (
+            f"; {len(found.duplicates)} run(s) found twice counted once."
+            if found.duplicates
+            else "."
+        )
     )
     md.append("")
     if found.runs:

@@ -104,7 +104,7 @@ def test_report_page_and_plots(results_dir):
     assert len(rows) == 3  # two runs and the per-task summary line
     assert "`reach-obstacle`:" in text  # its metrics table
     assert "| reach-obstacle | wam | 2 | 1/2 | 2.0 |" in text
-    assert "| lasa-arm | wam | 7 | no | – | – | – | – |" in text
+    assert "| lasa-arm | wam | – | 7 | no | – | – | – | – |" in text  # no teacher named
     # the LASA table: both shapes, both methods, success rates as in the JSON
     lasa = json.loads((results_dir / "lasa.json").read_text())
     for r in lasa["results"]:
@@ -155,3 +155,21 @@ def test_report_next_to_its_results(results_dir):
     """An out_dir that holds the results folder still reads every result."""
     text = make_report(results_dir, results_dir.parent).read_text()
     assert "6 task run(s), 1 LASA result file(s)" in text
+
+
+def test_runs_found_twice_count_once_and_teachers_never_mix(tmp_path):
+    root = tmp_path / "results"
+    (root / "suite").mkdir(parents=True)
+    runs = []
+    for teacher, ets in (("perfect", 2), ("none", None)):
+        for seed in (0, 1):
+            doc = {**_run_doc("polish", "kuka", seed, ets), "teacher": teacher}
+            runs.append(doc)
+            (root / "suite" / f"polish_{teacher}_{seed}.json").write_text(json.dumps(doc))
+    (root / "suite.json").write_text(json.dumps({"runs": runs}))  # the same runs again
+    found = load_results(root)
+    assert len(found.runs) == 4 and len(found.duplicates) == 4
+    text = make_report(root).read_text()
+    assert "| polish / perfect | kuka | 2 | 2/2 |" in text
+    assert "| polish / none | kuka | 2 | 0/2 |" in text
+    assert "4 run(s) found twice counted once" in text
