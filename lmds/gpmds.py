@@ -34,14 +34,13 @@ import io
 import json
 import math
 import os
-import tempfile
-from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 from scipy.linalg import cho_factor, solve_triangular
 
 from lmds import rotations
+from lmds._io import atomic_write_bytes
 from lmds._validation import as_point, as_points, positive_scalar
 from lmds.dynamics import DynamicalSystem, ds_from_dict
 from lmds.exceptions import InvalidInputError, ModelFormatError
@@ -660,7 +659,7 @@ class GPMDS:
             z=self._z[:n],
             alpha=self._alpha,
         )
-        _atomic_write(Path(path), buf.getvalue())
+        atomic_write_bytes(path, buf.getvalue())
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> GPMDS:
@@ -736,21 +735,3 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     out = a.copy()
     out.setflags(write=False)
     return out
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    """Write bytes to ``path`` through a temporary file in the same folder and a rename."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(
-        dir=path.parent if str(path.parent) else ".", prefix=f".{path.name}."
-    )
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise

@@ -2,17 +2,12 @@
 # Set up .venv (if needed), install the project, and run the default benchmark:
 #   1. the LASA handwriting benchmark (protocol lasa-rollouts-v4) on all 30 shapes;
 #   2. the MuJoCo suite: every task on both arms, perfect and none (baseline) teachers,
-#      3 seeds each, with a rerun-free run on both cores;
+#      3 seeds each, on both cores, without recordings;
 #   3. the static report of both, results/report/report.md.
 # Results go to results/ (lasa.json, lasa-plots/, suite/*.json, suite.json, report/).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-PY=${PYTHON:-python3}
-if [ ! -x .venv/bin/python ]; then
-  "$PY" -m venv .venv
-fi
-.venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q -e .
+bash scripts/setup.sh
 mkdir -p results
 .venv/bin/lmds-bench lasa --json results/lasa.json --plots results/lasa-plots
 .venv/bin/lmds-bench suite --out results/suite --json results/suite.json

@@ -5,12 +5,7 @@
 #   bash scripts/test.sh -m slow    # extra pytest arguments are passed through
 set -euo pipefail
 cd "$(dirname "$0")/.."
-PY=${PYTHON:-python3}
-if [ ! -x .venv/bin/python ]; then
-  "$PY" -m venv .venv
-fi
-.venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q -e '.[dev]'
+bash scripts/setup.sh '.[dev]'
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .
 export MUJOCO_GL=${MUJOCO_GL:-disable}  # nothing renders; no OpenGL needed
