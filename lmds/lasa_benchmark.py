@@ -56,6 +56,11 @@ class LasaSettings:
     kappa_floor: float = -0.9
     gain: float = 1.0
 
+    def __post_init__(self) -> None:
+        # Build one model, so a bad value fails here with GPMDS's typed error,
+        # before any shape is run.
+        GPMDS(LinearDS(np.zeros(2), gain=self.gain), **self.gpmds_kwargs())
+
     def gpmds_kwargs(self) -> dict[str, Any]:
         """The keyword arguments for :class:`GPMDS`."""
         kw = dataclasses.asdict(self)

@@ -59,6 +59,9 @@ def test_settings_replace_validates_names():
     assert s.lengthscale == 0.2
     with pytest.raises(InvalidInputError, match="valid"):
         LasaSettings().replace(lenghtscale=0.2)
+    for bad in ({"lengthscale": -1.0}, {"noise_var": "abc"}, {"kappa_floor": -1.5}):
+        with pytest.raises(InvalidInputError):
+            LasaSettings().replace(**bad)
 
 
 def test_run_benchmark_is_deterministic_apart_from_timings():
@@ -106,14 +109,19 @@ def test_cli_lasa_writes_json_and_plot(tmp_path):
 
 def test_cli_lasa_rejects_bad_input(tmp_path):
     out = tmp_path / "x.json"
-    for extra in (["--shapes", "Nope"], ["--set", "lenghtscale=0.1"], ["--set", "novalue"]):
+    for extra in (
+        ["--shapes", "Nope"],
+        ["--set", "lenghtscale=0.1"],
+        ["--set", "novalue"],
+        ["--set", "lengthscale=-0.1"],
+    ):
         proc = subprocess.run(
             [sys.executable, "-m", "envs.cli", "lasa", *extra, "--json", str(out)],
             capture_output=True,
             text=True,
         )
         assert proc.returncode != 0
-        assert "valid" in proc.stderr or "expects" in proc.stderr
+        assert any(w in proc.stderr for w in ("valid", "expects", "must be"))
         assert not out.exists()
 
 
