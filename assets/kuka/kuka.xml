@@ -1,6 +1,6 @@
 <!--
   KUKA-style 7-DoF arm with the kinematics and joint limits of the KUKA LBR iiwa 14 R820
-  (numbers and their sources: README.md in this folder, /work/shared/ARMS.md).
+  (numbers and their sources: README.md in this folder, the published kinematics).
 
   Frames: every link frame sits on its joint origin and is aligned with the base frame in the
   zero pose (arm straight up), so joint axes alternate z, y, z, y, z, y, z. The base body link0

@@ -1,6 +1,6 @@
 <!--
   WAM-like 7-DoF arm with the kinematics (standard DH table) and joint limits of the Barrett WAM
-  (numbers and their sources: README.md in this folder, /work/shared/ARMS.md).
+  (numbers and their sources: README.md in this folder, the Barrett WAM manual D1001).
 
   Frames: body linkI is DH frame {I-1}; jointI turns about its z axis. A child body sits at
   (a_I, 0, d_I) rotated by Rx(alpha_I) (quat "1 -1 0 0" is Rx(-pi/2), "1 1 0 0" is Rx(pi/2)).
