@@ -53,6 +53,9 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 import pinocchio
+from mink.limits.collision_avoidance_limit import (
+    compute_contact_normal_jacobian as _contact_normal_jacobian,
+)
 
 from envs.exceptions import ConfigError, InvalidCommandError, UnknownNameError
 
@@ -344,7 +347,7 @@ def _check_vector(value: npt.ArrayLike, name: str) -> np.ndarray:
         raise InvalidCommandError(f"{name} must be a numeric array of shape (3,): {exc}") from None
     if arr.shape != (3,):
         raise InvalidCommandError(f"{name} must have shape (3,); got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise InvalidCommandError(f"{name} must be finite; got {arr.tolist()}")
     return arr
 
@@ -364,6 +367,11 @@ class _ObstacleAvoidanceLimit(mink.CollisionAvoidanceLimit):
     obstacle's frame): a valid lower bound of the true distance, so the constraint is
     the same as mink's unfiltered one. The constraint rows, bounds and normal Jacobians
     are mink's (:meth:`mink.CollisionAvoidanceLimit.compute_qp_inequalities`).
+
+    When nothing survives, the smallest margin is kept and later calls on the same data
+    return no survivor without the broadphase while no arm geom or obstacle has moved by
+    half that margin since (and no obstacle has rotated): a conservative bound, so the
+    result is the one the full broadphase would give.
     """
 
     def __init__(
@@ -403,10 +411,38 @@ class _ObstacleAvoidanceLimit(mink.CollisionAvoidanceLimit):
         self._aabb_half = model.geom_aabb[self._obs_u, None, 3:].copy()
         self._reach = (model.geom_rbound[self._arm_u] + self.collision_detection_distance) ** 2
 
+        # Skipping the broadphase: the (obstacle, arm geom) margins of the last full
+        # broadphase and the geom positions it saw (see _broadphase_survivors).
+        self._reach_dist = model.geom_rbound[self._arm_u] + self.collision_detection_distance
+        self._invalid_inf = np.where(self._grid_valid, 0.0, np.inf)
+        self._watched = np.concatenate([self._arm_u, self._obs_u])
+        self._seen_data: mujoco.MjData | None = None
+        self._seen_xpos = np.empty((self._watched.size, 3))
+        self._seen_xmat = np.empty((self._obs_u.size, 9))
+        self._obs_index = _as_index(self._obs_u)
+        self._slack = -np.inf
+        self._empty = np.zeros(0, dtype=int)
+
     def _broadphase_survivors(self, data: mujoco.MjData) -> np.ndarray:
         if self._arm_u.size == 0:
             return self._always
         xpos = data.geom_xpos
+        if self._always.size == 0 and data is self._seen_data:
+            # Certainly no survivor: after the last full broadphase every arm sphere
+            # was at least ``slack`` beyond the detection distance of every obstacle
+            # box, and since then no arm geom nor obstacle moved by more than
+            # ``moved`` (obstacles not rotated). The sphere-box distance is
+            # 1-Lipschitz in either position, so every pair is still farther than
+            # slack - 2 * moved > 0 (1e-9 m kept for rounding).
+            diff = xpos[self._watched]
+            diff -= self._seen_xpos
+            flat = diff.ravel()
+            moved = float(flat @ flat)  # >= the largest squared displacement
+            if (
+                2.0 * math.sqrt(moved) < self._slack - 1e-9
+                and (data.geom_xmat[self._obs_index] == self._seen_xmat).all()
+            ):
+                return self._empty
         rot = data.geom_xmat[self._obs_u].reshape(-1, 3, 3)
         offset = xpos[self._arm_u][None, :, :] - xpos[self._obs_u][:, None, :]
         local = np.matmul(offset, rot)  # (obstacle, arm, 3): R^T (c_arm - c_obs)
@@ -415,12 +451,59 @@ class _ObstacleAvoidanceLimit(mink.CollisionAvoidanceLimit):
         local -= self._aabb_half
         np.maximum(local, 0.0, out=local)
         local *= local
-        near = local.sum(axis=2) <= self._reach
+        dist_sq = local.sum(axis=2)
+        near = dist_sq <= self._reach
         near &= self._grid_valid
         found = self._grid[near]
+        # Remember the margins for the next call (only worth it when none survived).
+        if found.size == 0 and self._always.size == 0:
+            margin = np.sqrt(dist_sq)
+            margin -= self._reach_dist
+            margin += self._invalid_inf
+            self._slack = float(margin.min())
+            self._seen_xpos[:] = xpos[self._watched]
+            self._seen_xmat[:] = data.geom_xmat[self._obs_u]
+            self._seen_data = data
+        else:
+            self._seen_data = None
         if self._always.size:
             return np.concatenate([self._always, found])
         return found
+
+    def active_rows(
+        self, configuration: mink.Configuration, dt: float, survivors: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The finite rows of :meth:`compute_qp_inequalities` (same order and values),
+        given this configuration's broadphase survivors: (G, h) with m rows."""
+        model = self.model
+        data = configuration.data
+        fromto, normal, jac1, jac2 = self._fromto, self._normal, self._jac1, self._jac2
+        distmax = self.collision_detection_distance
+        min_dist = self.minimum_distance_from_collisions
+        gain = self.gain
+        relaxation = self.bound_relaxation
+        rows = []
+        bounds = []
+        for idx in np.sort(survivors):
+            geom1_id, geom2_id = self.geom_id_pairs[idx]
+            dist = mujoco.mj_geomDistance(model, data, geom1_id, geom2_id, distmax, fromto)
+            if abs(dist - distmax) < 1e-12:
+                continue
+            row = _contact_normal_jacobian(
+                model, data, geom1_id, geom2_id, fromto, normal, jac1, jac2
+            )
+            if dist > min_dist:
+                bound = (gain * (dist - min_dist) / dt) + relaxation
+            else:
+                bound = relaxation
+            if not math.isfinite(bound):
+                continue
+            sign = -1.0 if dist >= 0 else 1.0
+            rows.append(sign * row)
+            bounds.append(bound)
+        if not rows:
+            return np.zeros((0, model.nv)), np.zeros(0)
+        return np.array(rows), np.array(bounds)
 
 
 class CartesianVelocityController:
@@ -600,8 +683,9 @@ class CartesianVelocityController:
         # Scratch buffers for the box backend.
         self._H = np.empty((nv, nv))
         self._c = np.empty(nv)
-        self._lo = np.zeros(nv)
-        self._hi = np.zeros(nv)
+        self._lohi = np.zeros((2, nv))
+        self._lo = self._lohi[0]
+        self._hi = self._lohi[1]
         self._no_rows = np.zeros((0, nv))
         self._sense = np.zeros(nv, dtype=c_int)
         self._dq = np.zeros(nv)
@@ -609,15 +693,24 @@ class CartesianVelocityController:
         self._posture_diag = np.zeros(nv)
         self._frozen = np.ones(nv, dtype=bool)
         self._frozen[self._vadr] = False
+        self._any_frozen = bool(self._frozen.any())
         self._posture_diag[:] = 1.0  # frozen dofs: any positive curvature (dq = 0 there)
         self._posture_diag[self._vadr] = cfg.posture_cost**2
         self._posture_c_scale = cfg.posture_cost**2 * self._posture_task.gain
         self._eye = np.eye(nv)
+        self._mu_eye = np.empty((nv, nv))
         self._posture_hessian = np.diag(self._posture_diag + self._damping)
         self._posture_target_arm = self.home_q.copy()
-        self._lo_arm = np.zeros(n)
-        self._hi_arm = np.zeros(n)
-        self._neg_vmax_dt = -self._vmax_dt
+        # Joint bounds on dq: views into _lo / _hi when the arm dofs are contiguous.
+        self._bounds_copy = not isinstance(self._vi, slice)
+        self._bounds_arm = np.zeros((2, n)) if self._bounds_copy else self._lohi[:, self._vi]
+        self._lo_arm = self._bounds_arm[0]
+        self._hi_arm = self._bounds_arm[1]
+        self._q_limits = np.stack([self._q_lower, self._q_upper])
+        self._bounds_floor = np.stack([-self._vmax_dt, np.full(n, -np.inf)])
+        self._bounds_ceil = np.stack([np.full(n, np.inf), self._vmax_dt])
+        self._near_offset = np.array([[1e-9], [-1e-9]])
+        self._bounds_near = np.zeros((2, n))
         self._cos_half_lead = math.cos(0.5 * cfg.max_lead_angle)
 
         # Gains.
@@ -642,6 +735,11 @@ class CartesianVelocityController:
         self._p_prev = np.zeros(3)
         self._quat_prev = np.zeros(4)
         self._tmp_vec = np.empty(3)
+        self._tmp_vec2 = np.empty(3)
+        self._tmp_vec3 = np.empty(3)
+        self._perr = np.empty(n)
+        self._tmp_joint = np.empty(n)
+        self._tmp_joint2 = np.empty(n)
         self._reset_done = False
 
     # ------------------------------------------------------------------ setup
@@ -957,7 +1055,7 @@ class CartesianVelocityController:
         sid = self._site_id
 
         # 1. Integrate the desired pose and bound its lead over the actual pose.
-        step_p = v * dt
+        step_p = np.multiply(v, dt, out=self._tmp_vec2)
         self._p_cmd += step_p
         self._p_ref += step_p
         if angular_velocity is not None:
@@ -980,11 +1078,12 @@ class CartesianVelocityController:
         q_prev = self._q_ref_prev
         q_prev[:] = conf.data.qpos[self._qi]
         conf.integrate_inplace(dq, 1.0)
-        qd_ref = dq[self._vi] / dt
+        qd_ref = np.divide(dq[self._vi], dt, out=self._tmp_joint)
         np.subtract(qd_ref, self._qd_ref, out=self._qdd_ref)
         self._qdd_ref /= dt
         self._qd_ref[:] = qd_ref
-        ik_residual = _norm3(conf.data.site_xpos[sid] - self._p_ref)
+        vec = self._tmp_vec2
+        ik_residual = _norm3(np.subtract(conf.data.site_xpos[sid], self._p_ref, out=vec))
         ik_angle = self._angle_to_ref(conf.data.site_xmat[sid])
 
         # 3. Joint command and physics.
@@ -1007,14 +1106,16 @@ class CartesianVelocityController:
             or ik_residual > cfg.saturation_position_tolerance
             or ik_angle > cfg.saturation_angle_tolerance
         )
+        velocity_error = _norm3(np.subtract(achieved_v, v, out=vec))
+        position_error = _norm3(np.subtract(self._p_ref, self._p_act, out=vec))
         return ControlStatus(
             float(self.data.time),
             v.copy(),
             achieved_v,
             w.copy(),
             achieved_w,
-            _norm3(achieved_v - v),
-            _norm3(self._p_ref - self._p_act),
+            velocity_error,
+            position_error,
             orientation_error,
             saturated,
             lead_clamped,
@@ -1053,7 +1154,7 @@ class CartesianVelocityController:
     def _clamp_lead(self) -> bool:
         cfg = self.config
         clamped = False
-        d = self._p_ref - self._p_act
+        d = np.subtract(self._p_ref, self._p_act, out=self._tmp_vec3)
         dist = _norm3(d)
         if dist > cfg.max_lead:
             d *= cfg.max_lead / dist
@@ -1095,24 +1196,25 @@ class CartesianVelocityController:
             self._dq[:] = 0.0
             return self._dq, True, False
         arm = dq[self._vi]
-        limit_active = bool(
-            (arm <= self._lo_arm + 1e-9).any() or (arm >= self._hi_arm - 1e-9).any()
-        )
+        near = self._bounds_near  # (lower + 1e-9, upper - 1e-9), from _box_bounds
+        limit_active = bool((arm <= near[0]).any() or (arm >= near[1]).any())
         return dq, False, limit_active
 
     def _box_bounds(self, q: np.ndarray) -> None:
         """Joint position (ConfigurationLimit) and velocity (VelocityLimit) bounds on dq."""
-        lo, hi = self._lo_arm, self._hi_arm
-        gain = self._config_limit.gain
-        np.subtract(self._q_lower, q, out=lo)
-        lo *= gain
-        np.maximum(lo, self._neg_vmax_dt, out=lo)
-        np.subtract(self._q_upper, q, out=hi)
-        hi *= gain
-        np.minimum(hi, self._vmax_dt, out=hi)
-        np.minimum(lo, hi, out=lo)  # never an empty box (q_ref stays inside its range)
-        self._lo[self._vi] = lo
-        self._hi[self._vi] = hi
+        # Rows (lower, upper) at once: gain (limit - q), clipped to -vmax dt from
+        # below (lower row) and to vmax dt from above (upper row).
+        bounds = self._bounds_arm
+        np.subtract(self._q_limits, q, out=bounds)
+        bounds *= self._config_limit.gain
+        np.maximum(bounds, self._bounds_floor, out=bounds)
+        np.minimum(bounds, self._bounds_ceil, out=bounds)
+        lo = self._lo_arm
+        np.minimum(lo, self._hi_arm, out=lo)  # never an empty box (q_ref stays inside)
+        np.add(bounds, self._near_offset, out=self._bounds_near)
+        if self._bounds_copy:
+            self._lo[self._vi] = lo
+            self._hi[self._vi] = self._hi_arm
 
     def _solve_box(self) -> np.ndarray | None:
         """The mink QP, solved by DAQP with the joint limits as simple bounds."""
@@ -1126,30 +1228,32 @@ class CartesianVelocityController:
         # PostureTask: Jacobian identity, error q - q_home (hinge and slide joints), so
         # H += cost^2 I and c += cost^2 * gain * (q - q_home) on the arm dofs.
         q = conf.data.qpos[self._qi]
-        perr = q - self._posture_target_arm
+        perr = np.subtract(q, self._posture_target_arm, out=self._perr)
         perr *= self._posture_c_scale
         c[self._vi] += perr
         H += self._posture_hessian
         if mu:
-            H += mu * self._eye
+            H += np.multiply(self._eye, mu, out=self._mu_eye)
         self._box_bounds(q)
         rows, upper, lower, sense = self._no_rows, self._hi, self._lo, self._sense
         limit = self._collision_limit
-        if limit is not None and limit._broadphase_survivors(conf.data).size:
-            G, h = limit.compute_qp_inequalities(conf, self._dt)
-            active = np.isfinite(h)
-            if active.any():
-                rows = G[active]
-                m = rows.shape[0]
-                upper = np.concatenate([self._hi, h[active]])
-                lower = np.concatenate([self._lo, np.full(m, -_NO_BOUND)])
-                sense = np.zeros(nv + m, dtype=c_int)
+        if limit is not None:
+            survivors = limit._broadphase_survivors(conf.data)
+            if survivors.size:
+                G, h = limit.active_rows(conf, self._dt, survivors)
+                m = h.shape[0]
+                if m:
+                    rows = G
+                    upper = np.concatenate([self._hi, h])
+                    lower = np.concatenate([self._lo, np.full(m, -_NO_BOUND)])
+                    sense = np.zeros(nv + m, dtype=c_int)
         x, _, exitflag, _ = daqp.solve(H, c, rows, upper, lower, sense)
         if exitflag <= 0:
             return None
         dq = self._dq
         dq[:] = x
-        dq[self._frozen] = 0.0
+        if self._any_frozen:
+            dq[self._frozen] = 0.0
         return dq
 
     def _bias(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None) -> np.ndarray:
@@ -1171,27 +1275,37 @@ class CartesianVelocityController:
             q_ref = q_prev + qd_ref * (i * sim_dt) if i else q_prev
             q = data.qpos[qadr]
             qd = data.qvel[vadr]
+            tmp = self._tmp_joint
             if position:
                 # ctrl = q_ref + (kv qd_ref + b) / kp  =>  actuator force
                 # kp (q_ref - q) + kv (qd_ref - qd) + b.
-                target = q_ref.copy()
+                target = self._tmp_joint2
+                target[:] = q_ref
                 if cfg.velocity_feedforward:
-                    target += self._kv_over_kp * qd_ref
+                    np.multiply(self._kv_over_kp, qd_ref, out=tmp)
+                    target += tmp
                 if cfg.bias_compensation:
-                    target += self._bias(q, qd, None) / self._kp
-                np.clip(target, self._ctrl_lo, self._ctrl_hi, out=target)
+                    np.divide(self._bias(q, qd, None), self._kp, out=tmp)
+                    target += tmp
+                np.maximum(target, self._ctrl_lo, out=target)
+                np.minimum(target, self._ctrl_hi, out=target)
                 data.ctrl[act] = target
             else:
                 # Computed-torque impedance: tau = M(q) a + h(q, qd) + damping qd with
                 # a = qdd_ref + kp (q_ref - q) + kd (qd_ref - qd): one rnea call.
-                a = q_ref - q
+                a = self._tmp_joint2
+                np.subtract(q_ref, q, out=a)
                 a *= self._torque_kp
-                a += self._torque_kd * (qd_ref - qd)
+                np.subtract(qd_ref, qd, out=tmp)
+                tmp *= self._torque_kd
+                a += tmp
                 if cfg.acceleration_feedforward:
                     a += self._qdd_ref
                 tau = self._bias(q, qd, a)
-                tau += self._dof_damping * qd
+                np.multiply(self._dof_damping, qd, out=tmp)
+                tau += tmp
                 tau /= self._gear
-                np.clip(tau, self._ctrl_lo, self._ctrl_hi, out=tau)
+                np.maximum(tau, self._ctrl_lo, out=tau)
+                np.minimum(tau, self._ctrl_hi, out=tau)
                 data.ctrl[act] = tau
             mujoco.mj_step(model, data)
