@@ -11,7 +11,7 @@ from envs.exceptions import ConfigError, UnknownNameError
 
 DEG = np.pi / 180
 
-# Published numbers, transcribed from the published tables (Barrett D1001, iiwa 14 R820) independently of envs/arms.py.
+# Published numbers (Barrett D1001, iiwa 14 R820), transcribed independently of envs/arms.py.
 WAM_LIMITS = [
     (-2.6, 2.6),
     (-2.0, 2.0),
