@@ -507,19 +507,25 @@ def _protocol_starts_cached(name: str) -> ProtocolStarts:
     frac: list[float] = []
     src: list[int] = []
 
+    def trajectory_starts(version: str, order: Sequence[int], fractions: tuple, group: str):
+        """Offsets from the anchors in ``order``, one (angle, fraction) draw each."""
+        rng = np.random.default_rng(protocol_seed(name, version))
+        for n, k in enumerate(order):
+            a = float(rng.uniform(0.0, 2.0 * np.pi))
+            f = float(rng.uniform(*fractions))
+            pos.append(_offset(anchors[k], extent, a, f))
+            ids.append(f"{group}-{n:02d}")
+            groups.append(group)
+            ref.append(anchor_demo[k])
+            sidx.append(anchor_sample[k])
+            apos.append(anchors[k])
+            frac.append(f)
+            src.append(k)
+
     # id_trajectory (from v3): a small offset from every anchor, in anchor order.
-    rng = np.random.default_rng(protocol_seed(name, _ID_OFFSET_VERSION))
-    for k in range(_N_ANCHORS):
-        a = float(rng.uniform(0.0, 2.0 * np.pi))
-        f = float(rng.uniform(*_ID_OFFSET_FRACTIONS))
-        pos.append(_offset(anchors[k], extent, a, f))
-        ids.append(f"{GROUP_ID_TRAJECTORY}-{k:02d}")
-        groups.append(GROUP_ID_TRAJECTORY)
-        ref.append(anchor_demo[k])
-        sidx.append(anchor_sample[k])
-        apos.append(anchors[k])
-        frac.append(f)
-        src.append(k)
+    trajectory_starts(
+        _ID_OFFSET_VERSION, range(_N_ANCHORS), _ID_OFFSET_FRACTIONS, GROUP_ID_TRAJECTORY
+    )
 
     # ood_ring (from v2, no randomness): 4 points on a circle around each demo's start.
     radius = _RING_RADIUS_FRACTION * extent
@@ -538,18 +544,12 @@ def _protocol_starts_cached(name: str) -> ProtocolStarts:
             src.append(-1)
 
     # ood_trajectory (from v4): larger offsets from 8 spread-out anchors.
-    rng = np.random.default_rng(protocol_seed(name, _OOD_OFFSET_VERSION))
-    for n, k in enumerate(_farthest_point_order(anchors, _N_OOD_TRAJECTORY)):
-        a = float(rng.uniform(0.0, 2.0 * np.pi))
-        f = float(rng.uniform(*_OOD_OFFSET_FRACTIONS))
-        pos.append(_offset(anchors[k], extent, a, f))
-        ids.append(f"{GROUP_OOD_TRAJECTORY}-{n:02d}")
-        groups.append(GROUP_OOD_TRAJECTORY)
-        ref.append(anchor_demo[k])
-        sidx.append(anchor_sample[k])
-        apos.append(anchors[k])
-        frac.append(f)
-        src.append(k)
+    trajectory_starts(
+        _OOD_OFFSET_VERSION,
+        _farthest_point_order(anchors, _N_OOD_TRAJECTORY),
+        _OOD_OFFSET_FRACTIONS,
+        GROUP_OOD_TRAJECTORY,
+    )
 
     groups_arr = np.array(groups)
     return ProtocolStarts(
