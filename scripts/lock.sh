@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# Regenerate the lock envs/_lock/requirements.txt from pyproject.toml, then check that
+# every locked package has a Linux x86-64 wheel for Python 3.10, 3.11 and 3.12.
+#   bash scripts/lock.sh                          # keep the current pins, add what is new
+#   bash scripts/lock.sh --upgrade                # newest allowed versions of everything
+#   bash scripts/lock.sh --upgrade-package mujoco # move one package (repeatable)
+# Extra arguments go to `uv pip compile`. uv comes from PyPI into .tools-venv (or set UV).
+# After any change of pins: re-measure the README's figures and the regression
+# thresholds (docs/versions.md).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+LOCK=envs/_lock/requirements.txt
+PY=${PYTHON:-python3}
+export UV_PYTHON_DOWNLOADS=never  # resolve for the target versions; no interpreter download
+UV=${UV:-}
+if [ -z "$UV" ]; then
+  if [ ! -x .tools-venv/bin/uv ]; then
+    "$PY" -m venv .tools-venv
+    .tools-venv/bin/python -m pip install -q uv
+  fi
+  UV=.tools-venv/bin/uv
+fi
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+
+# The current pins are passed as constraints (uv's preference for the pins already in
+# the output file does not survive its Python-version forks), less those being upgraded.
+upgrade_all=0
+drop=()
+args=("$@")
+for ((i = 0; i < ${#args[@]}; i++)); do
+  case ${args[i]} in
+    -U | --upgrade) upgrade_all=1 ;;
+    -P | --upgrade-package) drop+=("${args[i + 1]:-}") ;;
+    --upgrade-package=*) drop+=("${args[i]#*=}") ;;
+  esac
+done
+: >"$tmp/pins.txt"
+if [ -f "$LOCK" ] && [ "$upgrade_all" -eq 0 ]; then
+  "$PY" scripts/check_lock.py --pins "$LOCK" "${drop[@]+"${drop[@]}"}" >"$tmp/pins.txt"
+fi
+
+# One universal file, with environment markers where Python 3.10 needs other releases.
+"$UV" pip compile pyproject.toml --extra dev --universal --python-version 3.10 -q \
+  -c "$tmp/pins.txt" --custom-compile-command "bash scripts/lock.sh" -o "$LOCK" "$@"
+
+# Wheels only, per target: fails if a package would need an sdist, and the resolution
+# must give exactly the lock's pins for that Python.
+for py in 3.10 3.11 3.12; do
+  "$UV" pip compile pyproject.toml --extra dev --python-version "$py" \
+    --python-platform x86_64-manylinux_2_28 --only-binary :all: -c "$LOCK" \
+    --no-header --no-annotate -q -o "$tmp/$py.txt"
+  "$PY" scripts/check_lock.py --against "$tmp/$py.txt" --python "$py" "$LOCK"
+done
