@@ -4,7 +4,8 @@
 #   bash scripts/lock.sh                          # keep the current pins, add what is new
 #   bash scripts/lock.sh --upgrade                # newest allowed versions of everything
 #   bash scripts/lock.sh --upgrade-package mujoco # move one package (repeatable)
-# Extra arguments go to `uv pip compile`. uv comes from PyPI into .tools-venv (or set UV).
+# Extra arguments go to `uv pip compile`. uv comes from PyPI into a tools environment
+# outside the checkout (TOOLS_VENV, default ~/.cache/lmds-bench/tools-venv), or set UV.
 # After any change of pins: re-measure the README's figures and the regression
 # thresholds (docs/versions.md).
 set -euo pipefail
@@ -14,11 +15,12 @@ PY=${PYTHON:-python3}
 export UV_PYTHON_DOWNLOADS=never  # resolve for the target versions; no interpreter download
 UV=${UV:-}
 if [ -z "$UV" ]; then
-  if [ ! -x .tools-venv/bin/uv ]; then
-    "$PY" -m venv .tools-venv
-    .tools-venv/bin/python -m pip install -q uv
+  TOOLS_VENV=${TOOLS_VENV:-${XDG_CACHE_HOME:-$HOME/.cache}/lmds-bench/tools-venv}
+  if [ ! -x "$TOOLS_VENV/bin/uv" ]; then
+    "$PY" -m venv "$TOOLS_VENV"
+    "$TOOLS_VENV/bin/python" -m pip install -q uv
   fi
-  UV=.tools-venv/bin/uv
+  UV=$TOOLS_VENV/bin/uv
 fi
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
@@ -43,6 +45,7 @@ fi
 # One universal file, with environment markers where Python 3.10 needs other releases.
 "$UV" pip compile pyproject.toml --extra dev --universal --python-version 3.10 -q \
   -c "$tmp/pins.txt" --custom-compile-command "bash scripts/lock.sh" -o "$LOCK" "$@"
+sed -i '\|^    #   -c .*/pins\.txt$|d' "$LOCK"  # the temporary constraints file: no churn
 
 # Wheels only, per target: fails if a package would need an sdist, and the resolution
 # must give exactly the lock's pins for that Python.
