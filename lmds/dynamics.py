@@ -72,6 +72,27 @@ def _cap_batch(V: np.ndarray, max_speed: float | None) -> np.ndarray:
     return V * scale[:, None]
 
 
+#: A vector whose computed norm is within this of 1 counts as unit and is kept as given.
+_UNIT_TOL = 8.0 * float(np.finfo(float).eps)
+
+
+def _unit(n: np.ndarray) -> np.ndarray:
+    """``n / |n|``, idempotent: a vector already of unit norm (to rounding) is returned as is.
+
+    Dividing by the computed norm again would move a unit vector by an ulp (the
+    norm of ``(0, 0.7071067811865475, 0.7071067811865475)`` computes to
+    0.9999999999999999), so a saved and reloaded system would not be the same.
+    The normalised result has a computed norm within a few ulp of 1, so a second
+    call returns it unchanged.
+    """
+    with np.errstate(over="ignore", under="ignore"):
+        nn = float(np.sqrt(n @ n))
+    if abs(nn - 1.0) <= _UNIT_TOL:
+        return n.copy()
+    n = n / np.max(np.abs(n))  # no overflow or underflow in the norm
+    return n / float(np.sqrt(n @ n))
+
+
 class LinearDS(DynamicalSystem):
     """Linear dynamics ``f(x) = -A (x - x*)``, optionally speed-capped.
 
@@ -174,7 +195,9 @@ class LimitCycleDS(DynamicalSystem):
         angular_speed: [rad/s], non-zero; positive is counter-clockwise about the
             normal (about +z in 2-D).
         radial_gain: [1/s], > 0.
-        normal: unit normal of the plane, shape (3,), only in 3-D (default +z).
+        normal: normal of the plane, shape (3,), only in 3-D (default +z); it is
+            scaled to unit length unless its norm is already 1 to within 8 eps, so
+            ``ds_from_dict(ds.to_dict())`` rebuilds the same system bit for bit.
         normal_gain: [1/s], > 0, only in 3-D.
     """
 
@@ -207,9 +230,11 @@ class LimitCycleDS(DynamicalSystem):
             n = None
         else:
             n = np.array([0.0, 0.0, 1.0]) if normal is None else np.asarray(normal, dtype=float)
-            if n.shape != (3,) or not np.isfinite(n).all() or np.linalg.norm(n) == 0:
-                raise InvalidInputError("normal must be a finite non-zero vector of shape (3,)")
-            n = n / np.linalg.norm(n)
+            if n.shape != (3,) or not np.isfinite(n).all() or not np.any(n):
+                raise InvalidInputError(
+                    f"normal must be a finite non-zero vector of shape (3,), got {normal!r}"
+                )
+            n = _unit(n)
             e1 = np.cross(n, [1.0, 0.0, 0.0])
             if np.linalg.norm(e1) < 1e-6:
                 e1 = np.cross(n, [0.0, 1.0, 0.0])

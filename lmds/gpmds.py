@@ -6,22 +6,39 @@ theta and kappa are the posterior means of independent zero-mean GPs that share
 their inputs and kernel. What this implementation guarantees by construction:
 
 - **No spurious attractor.** The predicted kappa is passed through a smooth floor
-  map (identity above ``kappa_floor + 0.1``, exponential approach to
-  ``kappa_floor`` below), so ``kappa(x) >= kappa_floor > -1`` for any data
-  (strictly above the floor unless the exponential underflows, for a raw
-  prediction hundreds of band widths below it) and M(x) has full rank:
-  g(x) = 0 exactly where f(x) = 0.
+  map: the identity above ``kappa_floor + b`` and
+  ``kappa_floor + b exp((k - kappa_floor - b) / b)`` below, with band width
+  ``b = min(0.1, -kappa_floor / 2)``. So ``kappa(x) >= kappa_floor > -1`` for
+  any data and M(x) has full rank: g(x) = 0 exactly where f(x) = 0. kappa is
+  strictly above the floor until the exponential term drops below half an ulp
+  of ``kappa_floor``, which happens once the raw prediction is about 35 band
+  widths below ``kappa_floor + b`` (35.1 for the default -0.9); from there on
+  kappa equals ``kappa_floor`` exactly (still > -1).
 - **Exact locality.** The kernel is Wendland's compactly supported, positive
   definite kernel ``k(r) = s (1 - r/c)_+^m (m r/c + 1)`` with
   ``m = floor(d/2) + 3``, exactly zero for ``r >= c``. Its curvature at r = 0
   equals that of a squared-exponential kernel of the given ``lengthscale`` l,
   which fixes the support ``c = l sqrt(m (m + 1))`` (for d = 2, 3:
-  ``c = sqrt(20) l``, about 4.47 l). M(x) == I exactly for every x at distance
-  >= :attr:`GPMDS.locality_radius` (= c) from all training inputs.
+  ``c = sqrt(20) l``, about 4.47 l). M(x) == I exactly (and g(x) == f(x)) for
+  every x at distance >= :attr:`GPMDS.locality_radius` (= c) from all training
+  inputs, the distance taken exactly between the floating-point values. This holds
+  for any finite coordinates, however far from the origin (raw millimetres or
+  world coordinates at 1e6 included; tested at 10, 1e3, 1e6 and 1e12), as long as
+  ``lengthscale >= 1e-150``: squared distances are summed from coordinate
+  differences (relative error a few ulp of the distance itself, never the
+  cancelling form ``|x|^2 + |xi|^2 - 2 x.xi``), and the kernel is set to exactly
+  0 where ``1 - r/c <= (d + 8) eps``, which covers that rounding (the kernel is
+  below 1e-70 s there). The data are not centred: a shift would add a rounding
+  of the size of the coordinates to every distance.
 - **Identity at the attractor.** theta and kappa are multiplied by a smooth radial
-  factor that is 0 within :attr:`GPMDS.identity_radius` of x* and 1 beyond
-  ``min_attractor_distance``, so M == I exactly in a ball around x* and x* keeps
-  the local stability of f. Training points within ``min_attractor_distance`` of
+  factor that is 0 for ``|x - x*| <= identity_radius`` and 1 for
+  ``|x - x*| >= min_attractor_distance`` (the same value in the single-point and
+  the batch queries), so M == I exactly in a closed ball around x* and x* keeps
+  the local stability of f. ``identity_radius`` must be below
+  ``min_attractor_distance`` (a blend of zero width would be a jump).
+  ``min_attractor_distance = 0`` (with ``identity_radius = 0``) switches the
+  protection off: M == I only at x* itself, and the local stability of x* is
+  then not guaranteed. Training points closer than ``min_attractor_distance`` to
   x* are dropped.
 
 Adding a point costs O(N^2) (a rank-one Cholesky append of ``K + noise_var I``);
@@ -34,7 +51,8 @@ import io
 import json
 import math
 import os
-from typing import NamedTuple
+import zipfile
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy.linalg import cho_factor, solve_triangular
@@ -43,7 +61,7 @@ from lmds import rotations
 from lmds._io import atomic_write_bytes
 from lmds._validation import as_point, as_points, positive_scalar
 from lmds.dynamics import DynamicalSystem, ds_from_dict
-from lmds.exceptions import InvalidInputError, ModelFormatError
+from lmds.exceptions import InvalidInputError, LMDSError, ModelFormatError
 
 #: Version of the file format written by :meth:`GPMDS.save`.
 FORMAT_VERSION = 1
@@ -56,6 +74,8 @@ _FLOOR_BAND = 0.1
 MIN_SPEED = 1e-9
 
 _QUERY_CHUNK = 512
+
+_EPS = float(np.finfo(float).eps)
 
 
 class ModulationParameters(NamedTuple):
@@ -98,11 +118,13 @@ class GPMDS:
             difference of rotation parameters).
         speed_tol: selection threshold on the kappa error, or None to select on
             the rotation only.
-        min_attractor_distance: r0 [u]; training pairs closer than this to x* are
-            dropped, and the modulation reaches full strength at this distance.
+        min_attractor_distance: r0 [u], >= 0; training pairs closer than this to x*
+            are dropped, and the modulation reaches full strength at this distance.
+            0 switches the protection of the attractor off (see the module notes).
         kappa_floor: lower bound of kappa, in (-1, 0).
-        identity_radius: M == I exactly within this distance of x* [u]; default
-            ``min_attractor_distance / 2``; must not exceed min_attractor_distance.
+        identity_radius: M == I exactly for ``|x - x*| <= identity_radius`` [u];
+            default ``min_attractor_distance / 2``; must be in
+            [0, min_attractor_distance), or 0 when min_attractor_distance is 0.
         kappa_max: training targets of kappa are clipped to
             [kappa_floor, kappa_max].
         max_speed: optional cap on |g(x)| [u/s] that keeps the direction.
@@ -138,10 +160,15 @@ class GPMDS:
         self._m = self._dim // 2 + 3
         r0 = positive_scalar(min_attractor_distance, "min_attractor_distance", allow_zero=True)
         r_id = r0 / 2 if identity_radius is None else float(identity_radius)
-        if not (0.0 <= r_id <= r0) or not math.isfinite(r_id):
+        if r0 == 0.0 and r_id != 0.0:
             raise InvalidInputError(
-                f"identity_radius must be in [0, min_attractor_distance={r0}], "
-                f"got {identity_radius}"
+                f"identity_radius must be 0 when min_attractor_distance is 0, got {identity_radius}"
+            )
+        if r0 > 0.0 and not (0.0 <= r_id < r0):
+            # r_id == r0 would switch the modulation on in a jump at |x - x*| = r0
+            raise InvalidInputError(
+                f"identity_radius must be in [0, min_attractor_distance={r0}) (the blend "
+                f"between them must have non-zero width), got {identity_radius}"
             )
         floor = float(kappa_floor)
         if not (-1.0 < floor < 0.0):
@@ -166,8 +193,7 @@ class GPMDS:
         self._Y = np.empty((cap, self._p + 1))
         self._L = np.zeros((cap, cap))
         self._z = np.empty((cap, self._p + 1))
-        self._sqn = np.empty(cap)
-        self._Xm2 = np.empty((cap, self._dim))
+        self._Xt = np.empty((self._dim, cap))  # X transposed: one contiguous row per axis
         self._alpha = np.zeros((0, self._p + 1))
         self._alpha_s = self._alpha
 
@@ -234,6 +260,7 @@ class GPMDS:
         self._sn2 = positive_scalar(noise_var, "noise_var")
         self._c = self._l * math.sqrt(self._m * (self._m + 1))
         self._inv_c = 1.0 / self._c
+        self._t_cut = (self._dim + 8) * _EPS
 
     def set_hyperparameters(
         self,
@@ -265,11 +292,11 @@ class GPMDS:
     # ------------------------------------------------------------------ kernel
     def _wendland(self, r2: np.ndarray) -> np.ndarray:
         """Wendland kernel values divided by sigma_f^2, from squared distances (overwritten)."""
-        np.maximum(r2, 0.0, out=r2)
         t = np.sqrt(r2, out=r2)
         t *= -self._inv_c
         t += 1.0
-        np.maximum(t, 0.0, out=t)  # t = (1 - r/c)_+
+        # t = (1 - r/c)_+, and exactly 0 within the rounding margin of the support edge
+        t *= t > self._t_cut
         m = self._m
         k = t * -m
         k += m + 1.0  # m r/c + 1
@@ -289,12 +316,7 @@ class GPMDS:
         return k
 
     def _kernel_matrix(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
-        r2 = (
-            np.einsum("ij,ij->i", A, A)[:, None]
-            + np.einsum("ij,ij->i", B, B)[None, :]
-            - 2.0 * (A @ B.T)
-        )
-        return self._kernel_from_r2(r2)
+        return self._kernel_from_r2(_sqdist(A, np.ascontiguousarray(B.T)))
 
     # ------------------------------------------------------------------ training
     def _targets(self, X: np.ndarray, Xdot: np.ndarray, unwrap: str) -> tuple[np.ndarray, ...]:
@@ -329,7 +351,12 @@ class GPMDS:
         |xdot| <= ``MIN_SPEED``) or within ``min_attractor_distance`` of x* are
         skipped. A pair is kept when the model built from the points kept so far
         mispredicts it: rotation error (norm of the parameter difference) above
-        ``angle_tol``, or kappa error above ``speed_tol``. The first pair of an
+        ``angle_tol``, or kappa error above ``speed_tol``. The prediction is the
+        one the model itself gives, :meth:`parameters`: kappa after the floor map
+        (candidates lie at least ``min_attractor_distance`` from x*, where the
+        radial factor is 1). Deciding on the unfloored GP mean would keep pairs the
+        model already reproduces (a raw -0.96 is served as -0.88 with the default
+        floor) and would make the kept set depend on a value no query returns. The first pair of an
         empty model is always kept. In 2-D the angles along the demonstration
         are unwrapped backwards from its last valid pair (nearest the attractor),
         see :func:`lmds.rotations.unwrap_from_end`.
@@ -379,7 +406,8 @@ class GPMDS:
                 err = np.abs(dth[:, 0]) if p == 1 else np.sqrt(np.einsum("ij,ij->i", dth, dth))
                 bad = err > atol
                 if stol is not None:
-                    bad |= np.abs(preds[start:, p] - Y[start:, p]) > stol
+                    kappa = self._floor_array(preds[start:, p])
+                    bad |= np.abs(kappa - Y[start:, p]) > stol
                 if not bad.any():
                     break
                 j = start + int(np.argmax(bad))
@@ -389,7 +417,7 @@ class GPMDS:
             kept += 1
             rest = slice(j + 1, C)
             if j + 1 < C:
-                r2 = np.sum((Xc[rest] - Xc[j]) ** 2, axis=1)
+                r2 = _sqdist(Xc[rest], Xc[j][:, None])[:, 0]
                 wnew = (self._kernel_from_r2(r2) - lv @ W[:n, rest]) / diag
                 W[n, rest] = wnew
                 preds[rest] += wnew[:, None] * znew[None, :]
@@ -439,12 +467,25 @@ class GPMDS:
             )
         return X, Xdot
 
-    def _kvec(self, x: np.ndarray) -> np.ndarray:
+    def _sqdist_point(self, x: np.ndarray) -> np.ndarray:
+        """Squared distances from x, shape (d,), to the kept inputs, shape (N,).
+
+        Summed from coordinate differences axis by axis, the same operations in
+        the same order as :func:`_sqdist` (so both query paths agree bit for bit).
+        """
         n = self._n
-        Xn = self._X[:n]
-        r2 = self._sqn[:n] - 2.0 * (Xn @ x)
-        r2 += float(x @ x)
-        return self._kernel_from_r2(r2)
+        Xt = self._Xt
+        xs = x.tolist()
+        r2 = Xt[0, :n] - xs[0]
+        r2 *= r2
+        for j in range(1, self._dim):
+            dj = Xt[j, :n] - xs[j]
+            dj *= dj
+            r2 += dj
+        return r2
+
+    def _kvec(self, x: np.ndarray) -> np.ndarray:
+        return self._kernel_from_r2(self._sqdist_point(x))
 
     def _grow(self) -> None:
         cap = 2 * self._X.shape[0]
@@ -457,12 +498,9 @@ class GPMDS:
         L = np.zeros((cap, cap))
         L[:n, :n] = self._L[:n, :n]
         self._L = L
-        sqn = np.empty(cap)
-        sqn[:n] = self._sqn[:n]
-        self._sqn = sqn
-        Xm2 = np.empty((cap, self._dim))
-        Xm2[:n] = self._Xm2[:n]
-        self._Xm2 = Xm2
+        Xt = np.empty((self._dim, cap))
+        Xt[:, :n] = self._Xt[:, :n]
+        self._Xt = Xt
 
     def _append(self, x: np.ndarray, y: np.ndarray, lv: np.ndarray) -> tuple[float, np.ndarray]:
         """Rank-one Cholesky append of (x, y); ``lv = L^-1 k(x)`` over the kept points."""
@@ -472,8 +510,7 @@ class GPMDS:
         d2 = self._sf2 + self._sn2 - float(lv @ lv)
         diag = math.sqrt(max(d2, 1e-12 * self._sn2))
         self._X[n] = x
-        self._sqn[n] = float(x @ x)
-        self._Xm2[n] = -2.0 * x
+        self._Xt[:, n] = x
         self._Y[n] = y
         self._L[n, :n] = lv
         self._L[n, n] = diag
@@ -513,13 +550,41 @@ class GPMDS:
             return k
         return self._floor + self._band * math.exp((k - lo) / self._band)
 
-    def _blend(self, dist: float) -> float:
-        if dist >= self._r0:
-            return 1.0
+    def _floor_array(self, k: np.ndarray) -> np.ndarray:
+        """The floor map of :meth:`_floor_map` on an array of raw kappa values (a copy)."""
+        k = np.array(k, dtype=float)
+        lo = self._floor + self._band
+        low = k < lo
+        k[low] = self._floor + self._band * np.exp((k[low] - lo) / self._band)
+        return k
+
+    def _blend(self, x: np.ndarray) -> float:
+        """The radial factor at one point (the same operations as :meth:`_blend_batch`)."""
+        es = (x - self._f.attractor).tolist()
+        d2 = es[0] * es[0]
+        for e in es[1:]:
+            d2 += e * e
+        dist = math.sqrt(d2)
         if dist <= self._r_id:
             return 0.0
+        if dist >= self._r0:
+            return 1.0
         t = (dist - self._r_id) / (self._r0 - self._r_id)
         return t * t * t * (t * (6.0 * t - 15.0) + 10.0)
+
+    def _blend_batch(self, X: np.ndarray) -> np.ndarray:
+        """The radial factor at points X, shape (N, d): 0 within r_id, 1 from r0 on."""
+        E = X - self._f.attractor
+        d2 = E[:, 0] * E[:, 0]
+        for j in range(1, self._dim):
+            d2 += E[:, j] * E[:, j]
+        dist = np.sqrt(d2)
+        b = np.ones(len(dist))
+        mid = (dist > self._r_id) & (dist < self._r0)
+        t = (dist[mid] - self._r_id) / (self._r0 - self._r_id)
+        b[mid] = t * t * t * (t * (6.0 * t - 15.0) + 10.0)
+        b[dist <= self._r_id] = 0.0
+        return b
 
     def _raw(self, x: np.ndarray) -> np.ndarray | None:
         """Raw GP means at x (theta..., kappa), or None without training data.
@@ -529,17 +594,13 @@ class GPMDS:
         n = self._n
         if n == 0:
             return None
-        r2 = self._Xm2[:n] @ x
-        r2 += self._sqn[:n]
-        r2 += float(x @ x)
-        return self._wendland(r2) @ self._alpha_s
+        return self._wendland(self._sqdist_point(x)) @ self._alpha_s
 
     def _params(self, x: np.ndarray) -> tuple[np.ndarray, float] | None:
         raw = self._raw(x)
         if raw is None:
             return None
-        e = x - self._f.attractor
-        b = self._blend(math.sqrt(float(e @ e)))
+        b = self._blend(x)
         if b == 0.0:
             return None
         kappa = b * self._floor_map(float(raw[self._p]))
@@ -603,24 +664,12 @@ class GPMDS:
         out = np.zeros((N, self._p + 1))
         n = self._n
         if n:
-            Xm2t, sqn = self._Xm2[:n].T, self._sqn[:n]
+            Xt = self._Xt[:, :n]
             for s in range(0, N, _QUERY_CHUNK):
-                Q = X[s : s + _QUERY_CHUNK]
-                r2 = Q @ Xm2t
-                r2 += sqn[None, :]
-                r2 += np.einsum("ij,ij->i", Q, Q)[:, None]
+                r2 = _sqdist(X[s : s + _QUERY_CHUNK], Xt)
                 out[s : s + _QUERY_CHUNK] = self._wendland(r2) @ self._alpha_s
-        kappa = out[:, self._p]
-        lo = self._floor + self._band
-        low = kappa < lo
-        kappa[low] = self._floor + self._band * np.exp((kappa[low] - lo) / self._band)
-        dist = np.linalg.norm(X - self._f.attractor, axis=1)
-        if self._r0 > 0:
-            t = np.clip((dist - self._r_id) / max(self._r0 - self._r_id, 1e-300), 0.0, 1.0)
-            b = t * t * t * (t * (6.0 * t - 15.0) + 10.0)
-            b[dist >= self._r0] = 1.0
-            b[dist <= self._r_id] = 0.0
-            out *= b[:, None]
+        out[:, self._p] = self._floor_array(out[:, self._p])
+        out *= self._blend_batch(X)[:, None]
         return out[:, : self._p], out[:, self._p].copy()
 
     def velocity_batch(self, X: np.ndarray) -> np.ndarray:
@@ -663,43 +712,91 @@ class GPMDS:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> GPMDS:
-        """Read a model written by :meth:`save`; raises ModelFormatError if malformed."""
+        """Read a model written by :meth:`save`.
+
+        The file is parsed without pickle: a zip archive whose entries are .npy
+        arrays of float64 (and one string, the JSON meta entry). Every check that
+        fails raises :class:`lmds.exceptions.ModelFormatError` naming the file and
+        the problem: unreadable or not a zip archive (empty, truncated, random
+        bytes), a corrupted entry (bad CRC), a missing entry, a bad .npy header,
+        a wrong dtype or shape, non-finite values, meta that is not JSON or not a
+        GP-MDS model, an unknown format version, invalid settings or original
+        dynamics, and a Cholesky factor or weights that do not belong to the data.
+
+        Args:
+            path: the .npz file.
+
+        Returns:
+            The model, bit for bit as saved.
+        """
+        where = os.fspath(path)
+
+        def bad(problem: str) -> ModelFormatError:
+            return ModelFormatError(f"cannot load GP-MDS model {where}: {problem}")
+
         try:
-            with np.load(path, allow_pickle=False) as f:
-                arrays = {k: f[k] for k in f.files}
-        except (OSError, ValueError) as exc:
-            raise ModelFormatError(f"cannot read GP-MDS model from {path}: {exc}") from exc
+            with open(path, "rb") as fh:
+                data = fh.read()
+        except OSError as exc:
+            raise bad(f"cannot read the file ({exc.strerror or exc})") from exc
+        if not data:
+            raise bad("the file is empty")
         try:
-            meta = json.loads(str(arrays["meta"]))
-            if meta.get("format") != _FORMAT_NAME:
-                raise ModelFormatError(f"{path} is not a GP-MDS model file")
-            if meta.get("version") != FORMAT_VERSION:
-                raise ModelFormatError(
-                    f"{path} has format version {meta.get('version')}; this library reads "
-                    f"version {FORMAT_VERSION}"
-                )
-            hp = dict(meta["hyperparameters"])
-            model = cls(ds_from_dict(meta["original"]), **hp)
-            X, Y, L, z, alpha = (arrays[k] for k in ("X", "Y", "L", "z", "alpha"))
-        except KeyError as exc:
-            raise ModelFormatError(f"{path} lacks the entry {exc}") from exc
+            with zipfile.ZipFile(io.BytesIO(data)) as zf:
+                arrays = {
+                    name: _read_npy(zf, name, bad) for name in ("meta", "X", "Y", "L", "z", "alpha")
+                }
+        except ModelFormatError:
+            raise
+        except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError) as exc:
+            raise bad(f"not a valid .npz (zip) archive, or truncated or corrupted ({exc})") from exc
+        except (OSError, ValueError, RuntimeError, NotImplementedError) as exc:
+            raise bad(f"unreadable archive ({type(exc).__name__}: {exc})") from exc
+        meta = arrays.pop("meta")
+        try:
+            meta = json.loads(meta)
+        except ValueError as exc:
+            raise bad(f"the meta entry is not valid JSON ({exc})") from exc
+        if not isinstance(meta, dict) or meta.get("format") != _FORMAT_NAME:
+            raise bad(f"the meta entry does not describe a {_FORMAT_NAME!r} model")
+        version = meta.get("version")
+        if type(version) is not int or version != FORMAT_VERSION:
+            raise bad(f"format version {version!r}; this library reads version {FORMAT_VERSION}")
+        hp = meta.get("hyperparameters")
+        names = set(Hyperparameters._fields)
+        if not isinstance(hp, dict) or set(hp) != names:
+            raise bad(f"hyperparameters must be an object with the keys {sorted(names)}")
+        for key, value in hp.items():
+            if value is not None and (type(value) not in (int, float) or not math.isfinite(value)):
+                raise bad(f"hyperparameter {key} must be a finite number, got {value!r}")
+        spec = meta.get("original")
+        if not isinstance(spec, dict):
+            raise bad("the original dynamics entry must be an object")
+        try:
+            model = cls(ds_from_dict(spec), **hp)
+        except (LMDSError, KeyError, TypeError, ValueError) as exc:
+            raise bad(
+                f"invalid settings or original dynamics ({type(exc).__name__}: {exc})"
+            ) from exc
+        X, Y, L, z, alpha = (arrays[k] for k in ("X", "Y", "L", "z", "alpha"))
+        if X.ndim != 2:
+            raise bad(f"X must be 2-D, got shape {X.shape}")
         n, d, q = X.shape[0], model._dim, model._p + 1
         shapes = {"X": (n, d), "Y": (n, q), "L": (n, n), "z": (n, q), "alpha": (n, q)}
-        for name, arr in zip(shapes, (X, Y, L, z, alpha), strict=True):
-            if arr.shape != shapes[name]:
-                raise ModelFormatError(
-                    f"{path}: {name} has shape {arr.shape}, expected {shapes[name]}"
-                )
+        for name, shape in shapes.items():
+            if arrays[name].shape != shape:
+                raise bad(f"{name} has shape {arrays[name].shape}, expected {shape}")
+            if not np.isfinite(arrays[name]).all():
+                raise bad(f"{name} holds non-finite values")
+        _check_factor(model, X, Y, L, z, alpha, bad)
         cap = max(64, n)
         model._X = np.empty((cap, d))
         model._Y = np.empty((cap, q))
         model._z = np.empty((cap, q))
         model._L = np.zeros((cap, cap))
-        model._sqn = np.empty(cap)
         model._X[:n], model._Y[:n], model._z[:n], model._L[:n, :n] = X, Y, z, L
-        model._sqn[:n] = [float(x @ x) for x in X]  # exactly as _append computes it
-        model._Xm2 = np.empty((cap, d))
-        model._Xm2[:n] = -2.0 * X
+        model._Xt = np.empty((d, cap))
+        model._Xt[:, :n] = X.T
         model._alpha = np.ascontiguousarray(alpha)
         model._alpha_s = model._alpha * model._sf2
         model._n = n
@@ -729,6 +826,95 @@ def _rodrigues_apply(theta: np.ndarray, v: np.ndarray, scale: float) -> np.ndarr
             scale * (vz * c + (kx * vy - ky * vx) * s + kz * kv),
         ]
     )
+
+
+#: Largest entry :meth:`GPMDS.load` reads [bytes] (a 16k-point factor), against zip bombs.
+_MAX_ENTRY_BYTES = 2**31
+
+
+def _read_npy(zf: zipfile.ZipFile, name: str, bad: Any) -> Any:
+    """One entry of a saved model: a float64 array, or the string of ``meta``; no pickle."""
+    try:
+        info = zf.getinfo(f"{name}.npy")
+    except KeyError:
+        raise bad(f"the entry {name!r} is missing") from None
+    if info.file_size > _MAX_ENTRY_BYTES:
+        raise bad(f"the entry {name!r} declares {info.file_size} bytes, too large")
+    raw = zf.read(info)  # checks the CRC
+    fh = io.BytesIO(raw)
+    try:
+        version = np.lib.format.read_magic(fh)
+        if version == (1, 0):
+            shape, fortran, dtype = np.lib.format.read_array_header_1_0(fh)
+        elif version in ((2, 0), (3, 0)):
+            shape, fortran, dtype = np.lib.format.read_array_header_2_0(fh)
+        else:
+            raise ValueError(f"unsupported .npy version {version}")
+    except ValueError as exc:
+        raise bad(f"the entry {name!r} has no valid .npy header ({exc})") from exc
+    if dtype.hasobject:
+        raise bad(f"the entry {name!r} holds Python objects (dtype {dtype}); not read")
+    if name == "meta":
+        if dtype.kind != "U" or shape != ():
+            raise bad(f"the entry 'meta' must be a 0-d unicode string, got {dtype} {shape}")
+    elif dtype.kind != "f" or dtype.itemsize != 8:
+        raise bad(f"the entry {name!r} must be float64, got dtype {dtype}")
+    count = math.prod(shape)
+    body = raw[fh.tell() :]
+    if len(body) != count * dtype.itemsize:
+        raise bad(
+            f"the entry {name!r} holds {len(body)} data bytes, expected "
+            f"{count * dtype.itemsize} for shape {shape}"
+        )
+    arr = np.frombuffer(body, dtype=dtype, count=count)
+    if name == "meta":
+        return str(arr[0]) if count else ""
+    order = "F" if fortran else "C"
+    return np.ascontiguousarray(arr.reshape(shape, order=order).astype("=f8"))
+
+
+def _check_factor(
+    model: GPMDS,
+    X: np.ndarray,
+    Y: np.ndarray,
+    L: np.ndarray,
+    z: np.ndarray,
+    alpha: np.ndarray,
+    bad: Any,
+) -> None:
+    """The loaded state must be the model of its data: L L^T = K + s_n^2 I, L z = Y, L^T a = z."""
+    n = X.shape[0]
+    if n == 0:
+        return
+    if np.any(np.triu(L, 1)) or not (np.diag(L) > 0).all():
+        raise bad("L is not lower triangular with a positive diagonal")
+    hp = model.hyperparameters
+    scale = hp.signal_var + hp.noise_var
+    K = model._kernel_matrix(X, X)
+    K[np.diag_indices(n)] = scale
+    tol = 1e-8 * scale
+    if np.abs(L @ L.T - K).max() > tol:
+        raise bad("L is not the Cholesky factor of the kernel matrix of X")
+    if np.abs(L @ z - Y).max() > 1e-8 * (1.0 + np.abs(L) @ np.abs(z)).max():
+        raise bad("z does not solve L z = Y")
+    if np.abs(L.T @ alpha - z).max() > 1e-8 * (1.0 + np.abs(L.T) @ np.abs(alpha)).max():
+        raise bad("alpha does not solve L^T alpha = z")
+
+
+def _sqdist(A: np.ndarray, Bt: np.ndarray) -> np.ndarray:
+    """Squared distances between the rows of A, shape (N, d), and the columns of Bt, (d, M).
+
+    Summed from coordinate differences axis by axis, never in the expanded form
+    |a|^2 + |b|^2 - 2 a.b: the relative error is a few ulp of the distance itself,
+    however far the points are from the origin.
+    """
+    r2 = np.subtract.outer(A[:, 0], Bt[0])
+    r2 *= r2
+    for j in range(1, A.shape[1]):
+        dj = np.subtract.outer(A[:, j], Bt[j])
+        dj *= dj
+        r2 += dj
+    return r2
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:

@@ -4,8 +4,10 @@ The field is integrated with ``scipy.integrate.solve_ivp`` (RK45 by default). Th
 path is the sequence of accepted steps. Terminal events: reaching the target
 (``|x - x*| = target_radius``, decreasing) and escaping (``|x - x*| =
 escape_radius``, increasing). More than ``max_evaluations`` field evaluations, a
-non-finite velocity or a wrong shape ends the rollout as ``integration_failed``.
-A start already within ``target_radius`` succeeds at once.
+non-finite velocity or state, a wrong shape, or a failure of the solver (step
+size too small) ends the rollout as ``integration_failed``; the path then holds
+the start and every step accepted before the failure. A start already within
+``target_radius`` succeeds at once.
 """
 
 from __future__ import annotations
@@ -118,7 +120,7 @@ def rollout(
     def rhs(_t: float, x: np.ndarray) -> np.ndarray:
         nonlocal count
         count += 1
-        if count > max_evaluations:
+        if count > max_evaluations or not np.isfinite(x).all():
             raise _Abort
         v = np.asarray(ds.velocity(x), dtype=float)
         if v.shape != (d,) or not np.isfinite(v).all():
@@ -133,6 +135,14 @@ def rollout(
         e = x - att
         return float(np.sqrt(e @ e)) - escape_radius
 
+    def record(t: float, x: np.ndarray) -> float:
+        # solve_ivp evaluates every event at each accepted step (and at the start);
+        # this one never changes sign, so it is never called for root finding
+        if t > accepted_t[-1] and np.isfinite(x).all():
+            accepted_t.append(float(t))
+            accepted_x.append(np.array(x, dtype=float))
+        return 1.0
+
     reach.terminal, reach.direction = True, -1.0  # type: ignore[attr-defined]
     escape.terminal, escape.direction = True, 1.0  # type: ignore[attr-defined]
 
@@ -145,7 +155,7 @@ def rollout(
             max_step=max_step,
             rtol=rtol,
             atol=atol,
-            events=(reach, escape),
+            events=(reach, escape, record),
         )
     except _Abort:
         path = np.array(accepted_x)
@@ -158,8 +168,11 @@ def rollout(
         )
     path = sol.y.T.copy()
     times = sol.t.copy()
-    if sol.status == -1 or not np.isfinite(path).all():
+    finite = np.isfinite(path).all(axis=1)
+    if sol.status == -1 or not finite.all():
         status = RolloutStatus.FAILED
+        k = int(np.argmin(finite)) if not finite.all() else len(path)
+        path, times = path[:k], times[:k]  # the finite prefix; the start is finite
     elif sol.status == 1 and sol.t_events[0].size:
         status = RolloutStatus.TARGET
     elif sol.status == 1 and sol.t_events[1].size:
