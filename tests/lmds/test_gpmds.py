@@ -211,7 +211,8 @@ def naive_selection(model, X, V):
             A = np.array(keep_X)
             K = model._kernel_matrix(A, A) + hp.noise_var * np.eye(len(A))
             pred = model._kernel_matrix(X[i : i + 1], A)[0] @ np.linalg.solve(K, np.array(keep_Y))
-            if abs(pred[0] - Y[j, 0]) <= hp.angle_tol and abs(pred[1] - Y[j, 1]) <= hp.speed_tol:
+            kappa = model._floor_array(pred[1:])[0]  # the kappa the model would serve
+            if abs(pred[0] - Y[j, 0]) <= hp.angle_tol and abs(kappa - Y[j, 1]) <= hp.speed_tol:
                 continue
         keep_X.append(X[i])
         keep_Y.append(Y[j])
