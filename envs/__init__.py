@@ -13,11 +13,11 @@ __all__ = ["ALL", "load"]
 
 def __getattr__(name: str) -> Any:
     if name == "ALL":
-        from envs.registry import all_names
+        from envs.tasks.registry import all_names
 
         return all_names()
     if name == "load":
-        from envs.registry import load
+        from envs.tasks.registry import load
 
         return load
     raise AttributeError(f"module 'envs' has no attribute {name!r}")

@@ -85,7 +85,7 @@ def _add_lasa(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_lasa(args: argparse.Namespace) -> int:
-    from envs.results import versions, write_json_atomic
+    from envs.outputs.results import versions, write_json_atomic
     from lmds import lasa
     from lmds.lasa_benchmark import (
         TABLE_HEADER,
@@ -143,7 +143,7 @@ def _cmd_lasa(args: argparse.Namespace) -> int:
         write_json_atomic(args.json, doc)
         _eprint(f"wrote {args.json}")
     if args.rerun:
-        from envs.rerun_log import log_lasa
+        from envs.outputs.rerun import log_lasa
 
         log_lasa(args.rerun, names, settings)
         _eprint(f"wrote {args.rerun}")
@@ -180,9 +180,9 @@ def _add_list(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_list(args: argparse.Namespace) -> int:
-    from envs.registry import all_names, get
     from envs.tasks.config import config_to_dict
-    from envs.teacher import PROFILES
+    from envs.tasks.registry import all_names, get
+    from envs.teaching.teacher import PROFILES
 
     for name in all_names():
         cls = get(name)
@@ -199,7 +199,7 @@ def _cmd_list(args: argparse.Namespace) -> int:
 
 
 def _add_run(sub: argparse._SubParsersAction) -> None:
-    from envs.teacher import PROFILES
+    from envs.teaching.teacher import PROFILES
 
     p = sub.add_parser(
         "run",
@@ -240,8 +240,8 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
 def _check_job(task: str, arm: str | None, teacher: str, overrides: dict[str, Any]) -> Any:
     """Validate a run's inputs without simulating (raises EnvsError)."""
     from envs.exceptions import UnknownNameError
-    from envs.registry import make_task
-    from envs.teacher import PROFILES
+    from envs.tasks.registry import make_task
+    from envs.teaching.teacher import PROFILES
 
     if teacher not in PROFILES:
         raise UnknownNameError(
@@ -254,11 +254,11 @@ def _make_hook(path: str | None) -> Any:
     if not path:
         return None
     try:
-        from envs.rerun_log import RerunHook
+        from envs.outputs.rerun import RerunHook
     except ImportError as exc:  # the logger is optional
         from envs.exceptions import ConfigError
 
-        raise ConfigError(f"--rerun needs envs.rerun_log.RerunHook: {exc}") from exc
+        raise ConfigError(f"--rerun needs envs.outputs.rerun.RerunHook: {exc}") from exc
     return RerunHook(path)
 
 
@@ -277,8 +277,8 @@ def _summary_line(r: dict[str, Any]) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from envs.learning import run_task
-    from envs.results import write_json_atomic
+    from envs.outputs.results import write_json_atomic
+    from envs.teaching.loop import run_task
 
     overrides = _overrides(args)
     if args.episodes is not None:
@@ -345,7 +345,7 @@ def _add_suite(sub: argparse._SubParsersAction) -> None:
 
 
 def _suite_job(job: tuple[str, str, str, int, dict[str, Any]]) -> dict[str, Any]:
-    from envs.learning import run_task
+    from envs.teaching.loop import run_task
 
     task, arm, teacher, seed, overrides = job
     return run_task(task, arm, seed, teacher, overrides)
@@ -408,8 +408,8 @@ def _cmd_suite(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from envs.exceptions import ConfigError
-    from envs.registry import all_names, get
-    from envs.results import versions, write_json_atomic
+    from envs.outputs.results import versions, write_json_atomic
+    from envs.tasks.registry import all_names, get
 
     tasks = list(all_names()) if args.tasks == "all" else [t for t in args.tasks.split(",") if t]
     arms = [a for a in args.arms.split(",") if a]
@@ -448,7 +448,7 @@ def _cmd_suite(args: argparse.Namespace) -> int:
                 _summary_line(r))  # fmt: skip
 
     if workers == 1:
-        from envs.learning import run_task
+        from envs.teaching.loop import run_task
 
         for task, arm, teacher, seed, ov in jobs:
             done(run_task(task, arm, seed, teacher, ov, hook=hook))
@@ -502,7 +502,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
     if not Path(args.results_dir).is_dir():
         raise ConfigError(f"RESULTS_DIR {args.results_dir!r} is not a folder")
-    from envs.report import make_report
+    from envs.outputs.report import make_report
 
     path = make_report(args.results_dir, args.out)
     print(f"wrote {path}")

@@ -1,28 +1,16 @@
-"""Result files: atomic JSON writes and the versions block."""
+"""Result files: atomic JSON writes (and :func:`envs.versions.versions`, re-exported)."""
 
 from __future__ import annotations
 
 import json
 import os
-import platform
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from envs.versions import versions
 from lmds._io import atomic_write_bytes
 
-_PACKAGES = ("lmds-bench", "numpy", "scipy", "mujoco", "mink", "pin", "dm-control", "rerun-sdk")
-
-
-def versions(packages: tuple[str, ...] = _PACKAGES) -> dict[str, str | None]:
-    """Installed versions of the main dependencies (None where not installed)."""
-    out: dict[str, str | None] = {"python": platform.python_version()}
-    for name in packages:
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = None
-    return out
+__all__ = ["versions", "write_json_atomic"]
 
 
 def write_json_atomic(path: str | os.PathLike[str], data: Any) -> Path:

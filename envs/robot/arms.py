@@ -32,7 +32,7 @@ __all__ = [
     "pinocchio_model_from_mjcf",
 ]
 
-ASSETS_DIR = Path(__file__).resolve().parent.parent / "assets"
+ASSETS_DIR = Path(__file__).resolve().parents[2] / "assets"
 """Folder holding one sub-folder of MJCF files per arm."""
 
 ARMS = ("wam", "kuka")
@@ -205,7 +205,8 @@ def _as_se3(base_pose: Pose | pinocchio.SE3) -> pinocchio.SE3:
     if isinstance(base_pose, pinocchio.SE3):
         return pinocchio.SE3(base_pose)
     raise ConfigError(
-        f"base_pose must be an envs.arms.Pose, a pinocchio.SE3 or None, got {type(base_pose)!r}"
+        "base_pose must be an envs.robot.arms.Pose, a pinocchio.SE3 or None, "
+        f"got {type(base_pose)!r}"
     )
 
 

@@ -27,8 +27,8 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 
 from dm_control import mjcf
 
-from envs.arms import ARMS, Pose, arm_spec, file_base_pose
 from envs.exceptions import ConfigError, UnknownNameError
+from envs.robot.arms import ARMS, Pose, arm_spec, file_base_pose
 
 __all__ = [
     "BoxSpec",
@@ -196,7 +196,7 @@ class SceneConfig:
     """What a task scene is made of.
 
     Attributes:
-        arm: arm name, one of ``envs.arms.ARMS``.
+        arm: arm name, one of ``envs.robot.arms.ARMS``.
         prefix: model name of the attached arm; its names become ``<prefix>/<name>``.
         base_pos: world position of the frame the arm is attached at, shape (3,), in [m]
             (default: on the table top at the origin). The arm files put ``link0`` at their
@@ -274,7 +274,7 @@ class SceneNames:
         arm_bodies: the arm's bodies ``link0``..``link7``.
         arm_collision_geoms: the arm's collision geoms.
         keyframe: the scene's home keyframe (arm at ``home``).
-        base_pose: world pose of ``base_body`` (pass to ``envs.arms.pinocchio_model``).
+        base_pose: world pose of ``base_body`` (pass to ``envs.robot.arms.pinocchio_model``).
         obstacle_geoms: obstacle box geoms.
         target_sites: target marker sites.
         surface_geom: the polishing surface geom, or ``None``.

@@ -1,6 +1,12 @@
-"""The benchmark tasks; importing this package registers them (see :mod:`envs.registry`)."""
+"""The benchmark tasks: one module per task, the task interface and its environment.
 
-from envs.tasks.base import Intent, StepInfo, Task, TaskConfig, TaskEnv
+:mod:`envs.tasks.registry` registers the built-in tasks (``envs.ALL``, ``envs.load``);
+a new task is a module here with a :class:`Task` subclass and its config, added to the
+registry's built-in list.
+"""
+
+from envs.tasks.base import Intent, StartBoxConfig, StepInfo, Task, TaskConfig
+from envs.tasks.env import TaskEnv
 from envs.tasks.lasa_arm import LasaArm, LasaArmConfig
 from envs.tasks.polish import Polish, PolishConfig
 from envs.tasks.reach_obstacle import ReachObstacle, ReachObstacleConfig
@@ -13,6 +19,7 @@ __all__ = [
     "PolishConfig",
     "ReachObstacle",
     "ReachObstacleConfig",
+    "StartBoxConfig",
     "StepInfo",
     "Task",
     "TaskConfig",

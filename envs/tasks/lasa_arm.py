@@ -33,8 +33,7 @@ from typing import Any
 import numpy as np
 
 from envs.exceptions import ConfigError, UnknownNameError
-from envs.registry import register
-from envs.scene import SceneConfig, TargetSpec
+from envs.robot.scene import SceneConfig, TargetSpec
 from envs.tasks.base import Intent, Task, TaskConfig
 from envs.tasks.paths import ReferencePath
 
@@ -274,10 +273,10 @@ class LasaTracker:
         }
 
 
-@register("lasa-arm-v1")
 class LasaArm(Task):
     """``lasa-arm-v1`` (default arm: KUKA; runs on both)."""
 
+    name = "lasa-arm-v1"
     default_arm = "kuka"
     config_class = LasaArmConfig
     config: LasaArmConfig

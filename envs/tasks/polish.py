@@ -21,22 +21,19 @@ from typing import Any
 import numpy as np
 
 from envs.exceptions import ConfigError
-from envs.registry import register
-from envs.scene import SceneConfig, SurfaceSpec, TargetSpec
-from envs.tasks.base import Intent, Task, TaskConfig
+from envs.robot.scene import SceneConfig, SurfaceSpec, TargetSpec
+from envs.tasks.base import Intent, StartBoxConfig, Task
 from envs.tasks.paths import ReferencePath
 
 __all__ = ["Polish", "PolishConfig", "default_config"]
 
 
 @dataclass(frozen=True)
-class PolishConfig(TaskConfig):
+class PolishConfig(StartBoxConfig):
     """Geometry and settings of ``polish-v1`` (world frame, [m], [s], [rad]).
 
-    Attributes (beyond :class:`envs.tasks.base.TaskConfig`):
-        train_start_center: centre of the box training starts are drawn from, (3,) [m].
-        train_start_half_size: half extents of that box, (3,) [m].
-        eval_starts: the held-out evaluation starts, each (3,) [m] (outside the box).
+    Attributes (beyond :class:`envs.tasks.base.StartBoxConfig`, whose start box and
+    evaluation starts get this task's defaults):
         surface_center: (x, y) of the surface's centre [m].
         surface_top: height of the surface's top [m].
         surface_half_size: (x, y) half extents of the surface [m].
@@ -88,8 +85,6 @@ class PolishConfig(TaskConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if any(h < 0 for h in self.train_start_half_size):
-            raise ConfigError("train_start_half_size must be non-negative")
         for name in (
             "surface_thickness",
             "tool_offset",
@@ -197,10 +192,10 @@ class PolishTracker:
         }
 
 
-@register("polish-v1")
 class Polish(Task):
     """``polish-v1`` (default arm: KUKA; runs on both)."""
 
+    name = "polish-v1"
     default_arm = "kuka"
     config_class = PolishConfig
     config: PolishConfig

@@ -18,22 +18,19 @@ from typing import Any
 import numpy as np
 
 from envs.exceptions import ConfigError
-from envs.registry import register
-from envs.scene import BoxSpec, SceneConfig, TargetSpec
-from envs.tasks.base import FLANGE_RADIUS, Intent, Task, TaskConfig, box_rotation
+from envs.robot.scene import BoxSpec, SceneConfig, TargetSpec
+from envs.tasks.base import FLANGE_RADIUS, Intent, StartBoxConfig, Task, box_rotation
 from envs.tasks.paths import ReferencePath
 
 __all__ = ["ReachObstacle", "ReachObstacleConfig", "default_config"]
 
 
 @dataclass(frozen=True)
-class ReachObstacleConfig(TaskConfig):
+class ReachObstacleConfig(StartBoxConfig):
     """Geometry and settings of ``reach-obstacle-v1`` (world frame, [m], [s]).
 
-    Attributes (beyond :class:`envs.tasks.base.TaskConfig`):
-        train_start_center: centre of the box training starts are drawn from, (3,) [m].
-        train_start_half_size: half extents of that box, (3,) [m].
-        eval_starts: the held-out evaluation starts, each (3,) [m] (outside the box).
+    Attributes (beyond :class:`envs.tasks.base.StartBoxConfig`, whose start box and
+    evaluation starts get this task's defaults):
         target: the reach target, (3,) [m].
         success_tolerance: end-effector distance to the target that counts as reached [m].
         obstacle_fraction: where along the straight line (training-start centre to
@@ -69,8 +66,6 @@ class ReachObstacleConfig(TaskConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if any(h < 0 for h in self.train_start_half_size):
-            raise ConfigError("train_start_half_size must be non-negative")
         if not 0.0 < self.obstacle_fraction < 1.0:
             raise ConfigError(f"obstacle_fraction must be in (0, 1), got {self.obstacle_fraction}")
         for name in (
@@ -136,10 +131,10 @@ class ReachTracker:
         }
 
 
-@register("reach-obstacle-v1")
 class ReachObstacle(Task):
     """``reach-obstacle-v1`` (default arm: WAM; runs on both)."""
 
+    name = "reach-obstacle-v1"
     default_arm = "wam"
     config_class = ReachObstacleConfig
     config: ReachObstacleConfig

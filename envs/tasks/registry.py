@@ -1,4 +1,9 @@
-"""The task registry: versioned task names, :data:`ALL` and :func:`load`."""
+"""The task registry: versioned task names, :data:`envs.ALL` and :func:`load`.
+
+The registry imports the built-in task modules and registers their classes (each
+carries its versioned ``name``); the task modules never import the registry, so the
+two do not import each other. :func:`register` adds further tasks (a class decorator).
+"""
 
 from __future__ import annotations
 
@@ -6,10 +11,16 @@ from collections.abc import Callable
 from typing import Any
 
 from envs.exceptions import ConfigError, UnknownNameError
+from envs.tasks.base import TaskEnv
+from envs.tasks.config import override
+from envs.tasks.lasa_arm import LasaArm
+from envs.tasks.polish import Polish
+from envs.tasks.reach_obstacle import ReachObstacle
 
 __all__ = ["all_names", "get", "load", "make_task", "register"]
 
 _TASKS: dict[str, type] = {}
+_BUILTIN: tuple[type, ...] = (LasaArm, Polish, ReachObstacle)
 
 
 def register(name: str) -> Callable[[type], type]:
@@ -29,13 +40,12 @@ def register(name: str) -> Callable[[type], type]:
     return decorator
 
 
-def _ensure_loaded() -> None:
-    import envs.tasks  # noqa: F401  (the task modules register themselves)
+for _cls in _BUILTIN:
+    register(_cls.name)(_cls)
 
 
 def all_names() -> tuple[str, ...]:
     """Registered task names, sorted."""
-    _ensure_loaded()
     return tuple(sorted(_TASKS))
 
 
@@ -45,7 +55,6 @@ def get(name: str) -> type:
     Raises:
         UnknownNameError: ``name`` is not registered; the message lists the valid names.
     """
-    _ensure_loaded()
     try:
         return _TASKS[name]
     except (KeyError, TypeError):
@@ -70,8 +79,6 @@ def make_task(name: str, arm: str | None = None, config: Any = None) -> Any:
     elif isinstance(config, cls.config_class):
         cfg = config
     elif isinstance(config, dict):
-        from envs.tasks.config import override
-
         cfg = override(base, config)
     else:
         raise ConfigError(
@@ -97,6 +104,4 @@ def load(name: str, arm: str | None = None, seed: int = 0, config: Any = None) -
         ConfigError: malformed overrides or invalid geometry (unreachable points,
             a start inside an obstacle).
     """
-    from envs.tasks.base import TaskEnv
-
     return TaskEnv(make_task(name, arm, config), seed=seed)

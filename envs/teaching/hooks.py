@@ -24,6 +24,8 @@ if TYPE_CHECKING:
 
     from lmds.gpmds import GPMDS
 
+__all__ = ["NullHook", "RunHook", "StepRecord"]
+
 
 class StepRecord(NamedTuple):
     """What happened in one control step.

@@ -5,7 +5,7 @@
 1. The policy starts as GP-MDS on the task's original DS (for ``lasa-arm-v1``: already
    learned from the shape's demonstrations).
 2. Training episodes, each from a start drawn with the run's generator: the policy drives
-   the arm, the scripted teacher corrects it (:mod:`envs.teacher`), and the corrections
+   the arm, the scripted teacher corrects it (:mod:`envs.teaching.teacher`), and the corrections
    go into ``GPMDS.add_demonstration``: ``learning="online"`` when each correction ends
    (during the episode), ``"episode"`` after the episode. The loop stops after the first
    episode that succeeds with no intervention, or after ``max_episodes``.
@@ -25,12 +25,12 @@ from typing import Any
 
 import numpy as np
 
-from envs.hooks import NullHook, RunHook, StepRecord
-from envs.registry import make_task
-from envs.results import versions
-from envs.tasks.base import TaskEnv
 from envs.tasks.config import config_to_dict
-from envs.teacher import ScriptedTeacher
+from envs.tasks.env import TaskEnv
+from envs.tasks.registry import make_task
+from envs.teaching.hooks import NullHook, RunHook, StepRecord
+from envs.teaching.teacher import ScriptedTeacher
+from envs.versions import versions
 
 __all__ = ["run_task"]
 
@@ -171,10 +171,10 @@ def run_task(
         name: task name (see :data:`envs.ALL`).
         arm: ``"wam"`` or ``"kuka"``; None for the task's default arm.
         seed: the run's seed.
-        teacher: teacher profile, one of :data:`envs.teacher.PROFILES`.
+        teacher: teacher profile, one of :data:`envs.teaching.teacher.PROFILES`.
         config: None, the task's config instance, or a dict of overrides.
         episodes: overrides the config's ``max_episodes``.
-        hook: a :class:`envs.hooks.RunHook` (e.g. the rerun logger); None: no logging.
+        hook: a :class:`envs.teaching.hooks.RunHook` (e.g. the rerun logger); None: no logging.
         progress: called with one line of text per episode.
 
     Returns:

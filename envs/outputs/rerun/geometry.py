@@ -1,0 +1,221 @@
+"""Geometry and transforms in a task recording: the scene's geoms, bodies and task shapes.
+
+:class:`SceneGeometry` turns a MuJoCo model into rerun archetypes once (static geoms in
+their body frames, static body transforms, target sites) and knows which bodies move,
+so that the per-step transforms can be sent as columns
+(:func:`envs.outputs.rerun.series.flush_steps`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from envs.outputs.rerun.recording import part, quat_xyzw
+
+if TYPE_CHECKING:
+    import mujoco
+
+    import rerun as rr
+
+__all__ = ["SceneGeometry", "geom_archetype", "log_task_geometry"]
+
+
+def geom_archetype(
+    gtype: int, size: np.ndarray, pos: np.ndarray, quat_wxyz: np.ndarray, rgba: np.ndarray
+) -> Any | None:
+    """The rerun archetype of one MuJoCo geom in its parent frame, or None (plane, mesh...)."""
+    import mujoco
+
+    import rerun as rr
+
+    q = quat_xyzw(quat_wxyz)
+    color = (np.clip(rgba, 0, 1) * 255).round().astype(np.uint8)
+    g = mujoco.mjtGeom
+    if gtype == g.mjGEOM_SPHERE:
+        r = float(size[0])
+        return rr.Ellipsoids3D(
+            half_sizes=[[r, r, r]],
+            centers=[pos],
+            quaternions=[q],
+            colors=[color],
+            fill_mode="solid",
+        )
+    if gtype == g.mjGEOM_ELLIPSOID:
+        return rr.Ellipsoids3D(
+            half_sizes=[size[:3]],
+            centers=[pos],
+            quaternions=[q],
+            colors=[color],
+            fill_mode="solid",
+        )
+    if gtype == g.mjGEOM_CAPSULE:
+        r, h = float(size[0]), float(size[1])
+        w, x, y, z = quat_wxyz
+        # the capsule's local +z axis in the parent frame (third column of R(quat))
+        axis = np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+        return rr.Capsules3D(
+            lengths=[2 * h],
+            radii=[r],
+            translations=[pos - h * axis],
+            quaternions=[q],
+            colors=[color],
+        )
+    if gtype == g.mjGEOM_CYLINDER:
+        return rr.Cylinders3D(
+            lengths=[2 * float(size[1])],
+            radii=[float(size[0])],
+            centers=[pos],
+            quaternions=[q],
+            colors=[color],
+            fill_mode="solid",
+        )
+    if gtype == g.mjGEOM_BOX:
+        return rr.Boxes3D(
+            half_sizes=[size[:3]],
+            centers=[pos],
+            quaternions=[q],
+            colors=[color],
+            fill_mode="solid",
+        )
+    return None
+
+
+def body_paths(model: mujoco.MjModel, bodies: Sequence[int]) -> dict[int, str]:
+    """Entity paths ``world/<name split at '/'>`` of bodies; flat names if one would nest."""
+    names = {b: model.body(b).name or f"body{b}" for b in bodies}
+    nested = {b: "/".join(part(p) for p in n.split("/")) for b, n in names.items()}
+    values = list(nested.values())
+    clash = any(a != b and b.startswith(a + "/") for a in values for b in values)
+    if clash:
+        nested = {b: part(n) for b, n in names.items()}
+    return {b: f"world/{p}" for b, p in nested.items()}
+
+
+class SceneGeometry:
+    """Bodies and geoms of a model as logged: paths, which bodies move, which geoms collide."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        import mujoco
+
+        self.model = model
+        scratch = mujoco.MjData(model)
+        scratch.qpos[:] = data.qpos
+        mujoco.mj_kinematics(model, scratch)
+        self._xpos = scratch.xpos.copy()
+        self._xquat = scratch.xquat.copy()
+        bodies = sorted({int(b) for b in model.geom_bodyid if b != 0})
+        self.body_path = body_paths(model, bodies)
+        self.body_path[0] = "world/scene"
+        self.moving = np.array([b for b in bodies if model.body_weldid[b] != 0], dtype=np.intp)
+        self.static_bodies = [b for b in bodies if model.body_weldid[b] == 0]
+        self.geoms: list[tuple[str, Any]] = []
+        self.collision_paths: list[str] = []
+        self.visual_paths: list[str] = []
+        used: set[str] = set()
+        for g in range(model.ngeom):
+            b = int(model.geom_bodyid[g])
+            rgba = model.geom_rgba[g].copy()
+            if model.geom_matid[g] >= 0:
+                rgba = model.mat_rgba[model.geom_matid[g]].copy()
+            if rgba[3] == 0:
+                continue
+            arche = geom_archetype(
+                int(model.geom_type[g]),
+                model.geom_size[g],
+                model.geom_pos[g],
+                model.geom_quat[g],
+                rgba,
+            )
+            if arche is None:
+                continue
+            collides = model.geom_contype[g] != 0 or model.geom_conaffinity[g] != 0
+            name = model.geom(g).name.split("/")[-1]
+            if not name or name.startswith("unnamed_"):  # dm_control names unnamed geoms
+                name = f"{'collision' if collides else 'visual'}{g}"
+            path = f"{self.body_path[b]}/{part(name)}"
+            if path in used:
+                path = f"{path}_{g}"
+            used.add(path)
+            self.geoms.append((path, arche))
+            if b != 0:
+                (self.collision_paths if collides else self.visual_paths).append(path)
+        # only hide collision geoms of bodies drawn with visual geoms as well
+        bodies_with_visual = {p.rsplit("/", 1)[0] for p in self.visual_paths}
+        self.collision_paths = [
+            p for p in self.collision_paths if p.rsplit("/", 1)[0] in bodies_with_visual
+        ]
+
+    def log_static(self, rec: rr.RecordingStream) -> None:
+        import rerun as rr
+
+        for path, arche in self.geoms:
+            rec.log(path, arche, static=True)
+        for b in self.static_bodies:
+            rec.log(
+                self.body_path[b],
+                rr.Transform3D(translation=self._xpos[b], quaternion=quat_xyzw(self._xquat[b])),
+                static=True,
+            )
+        model = self.model
+        for s in range(model.nsite):
+            if model.site_bodyid[s] != 0:
+                continue
+            name = model.site(s).name or f"site{s}"
+            r = float(model.site_size[s][0])
+            color = (np.clip(model.site_rgba[s], 0, 1) * 255).round().astype(np.uint8)
+            rec.log(
+                f"world/targets/{part(name)}",
+                rr.Ellipsoids3D(
+                    half_sizes=[[r, r, r]],
+                    centers=[model.site_pos[s]],
+                    colors=[color],
+                    labels=[name],
+                    fill_mode="solid",
+                ),
+                static=True,
+            )
+
+
+def log_task_geometry(rec: rr.RecordingStream, info: dict[str, Any]) -> None:
+    """Point sets in ``info`` (top level and ``info['geometry']``) as task geometry.
+
+    ``region`` ([lo, hi]) becomes a wireframe box; a point (3,) a point; a list of
+    points (N, 3) a line strip; a list of such lists (M, N, 3) M strips. Other values
+    (obstacles, surface) are skipped: the scene's geoms show them.
+    """
+    import rerun as rr
+
+    sources = [info]
+    if isinstance(info.get("geometry"), dict):
+        sources.append(info["geometry"])
+    for src in sources:
+        for key, value in src.items():
+            try:
+                arr = np.asarray(value, dtype=float)
+            except (TypeError, ValueError):
+                continue
+            if not np.all(np.isfinite(arr)):
+                continue
+            path = f"world/task/{part(key)}"
+            if key == "region" and arr.shape == (2, 3):
+                lo, hi = np.minimum(arr[0], arr[1]), np.maximum(arr[0], arr[1])
+                arche: Any = rr.Boxes3D(
+                    mins=[lo],
+                    sizes=[hi - lo],
+                    colors=[(120, 120, 120, 255)],
+                    radii=0.001,
+                    labels=[key],
+                    show_labels=False,
+                )
+            elif arr.shape == (3,):
+                arche = rr.Points3D([arr], radii=0.01, labels=[key])
+            elif arr.ndim == 2 and arr.shape[1] == 3 and len(arr) >= 2:
+                arche = rr.LineStrips3D([arr], radii=0.002, labels=[key])
+            elif arr.ndim == 3 and arr.shape[2] == 3 and arr.shape[1] >= 2:
+                arche = rr.LineStrips3D(list(arr), radii=0.0015)
+            else:
+                continue
+            rec.log(path, arche, static=True)

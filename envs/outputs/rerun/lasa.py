@@ -1,0 +1,297 @@
+"""The LASA benchmark as a rerun recording (2-D, normalised units), written headless."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from envs.outputs.rerun.blueprint import lasa_blueprint
+from envs.outputs.rerun.field import boundary_lines, circle, edge, trace_streamlines
+from envs.outputs.rerun.recording import (
+    GREY,
+    IDENTITY_COLOR,
+    LOCALITY_COLOR,
+    AtomicRecording,
+    angle_colors,
+    kappa_colors,
+    part,
+    rotation_angle,
+)
+
+if TYPE_CHECKING:
+    import rerun as rr
+    from lmds.lasa_benchmark import LasaSettings
+
+__all__ = ["log_lasa"]
+
+
+def log_lasa(
+    path: str | os.PathLike[str],
+    names: Sequence[str],
+    settings: LasaSettings | None = None,
+    *,
+    field_grid: int = 25,
+    streamlines: int = 12,
+) -> Path:
+    """Record the LASA benchmark in 2-D: one entity subtree per shape.
+
+    For each shape (learned and rolled out as :func:`lmds.lasa_benchmark.evaluate_shape`
+    does), under ``lasa/<shape>/`` in normalised units::
+
+        field/arrows              g(x) on a grid, coloured by kappa (grey where M = I)
+        field/streamlines         streamlines of g from the demos' starts and the border
+        field/locality_boundary   distance to the nearest GP input = locality_radius
+        field/identity_ball       M = I inside (radius identity_radius around x*)
+        gp_points/kappa           GP inputs coloured by their kappa target
+        gp_points/rotation        GP inputs coloured by their rotation angle |theta|
+        demos/train, demos/heldout          the 7 demos (5 training, 2 held out)
+        rollouts/gpmds/{id,ood,failed}      GP-MDS rollouts from the 48 protocol starts
+        rollouts/linear                     the linear DS's rollouts
+        starts/{id,ood}           the protocol starts
+        attractor                 x*
+        results                   the shape's scores (markdown)
+
+    plus ``summary/table`` (markdown table of all shapes) and bar charts
+    ``summary/success_<group>/<method>`` (success rate per shape, in the order of
+    ``names``). The ``lasa/<shape>/<group>`` entities carry a static y-flip transform so
+    that the 2-D views draw y up; the logged values are the normalised coordinates.
+
+    Args:
+        path: target ``.rrd`` file (written atomically).
+        names: LASA shape names.
+        settings: GP-MDS settings; default :class:`lmds.lasa_benchmark.LasaSettings`.
+        field_grid: arrows per side of the field grid.
+        streamlines: streamlines per shape (the demos' starts first).
+
+    Returns:
+        The path written.
+    """
+    from lmds import lasa
+    from lmds.lasa_benchmark import LasaSettings, evaluate_shape
+
+    settings = LasaSettings() if settings is None else settings
+    names = list(names)
+    for n in names:
+        lasa.load(n)  # validates the names before the file is opened
+    out = AtomicRecording(path, f"LASA {lasa.PROTOCOL}: {', '.join(names)}")
+    try:
+        rec = out.rec
+        rec.send_blueprint(lasa_blueprint(names), make_active=True, make_default=True)
+        rows: list[dict[str, Any]] = []
+        for name in names:
+            run = evaluate_shape(name, settings)
+            _log_lasa_shape(rec, name, run, field_grid=field_grid, streamlines=streamlines)
+            rows.extend(r.to_dict() for r in run.results)
+        _log_lasa_summary(rec, names, rows)
+    except BaseException:
+        out.discard()
+        raise
+    return out.commit()
+
+
+def _log_lasa_shape(
+    rec: rr.RecordingStream, name: str, run: Any, *, field_grid: int, streamlines: int
+) -> None:
+    import rerun as rr
+    from lmds import lasa
+
+    motion = lasa.load(name)
+    starts = lasa.protocol_starts(name)
+    model = run.model
+    root = f"lasa/{part(name)}"
+    for group in ("field", "gp_points", "demos", "rollouts", "starts", "attractor"):
+        rec.log(f"{root}/{group}", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+    pts = np.concatenate([motion.positions.reshape(-1, 2), starts.positions])
+    lo, hi = pts.min(0), pts.max(0)
+    pad = 0.15 * float((hi - lo).max())
+    lo, hi = lo - pad, hi + pad
+    width = float((hi - lo).max())
+    gx = np.linspace(lo[0], hi[0], field_grid)
+    gy = np.linspace(lo[1], hi[1], field_grid)
+    GX, GY = np.meshgrid(gx, gy)
+    P = np.stack([GX.ravel(), GY.ravel()], axis=1)
+    G = model.velocity_batch(P)
+    theta, kappa = model.parameters_batch(P)
+    spacing = min(gx[1] - gx[0], gy[1] - gy[0])
+    scale = 0.9 * spacing / max(float(np.linalg.norm(G, axis=1).max()), 1e-12)
+    colors = kappa_colors(kappa)
+    colors[(np.abs(kappa) < 1e-12) & (rotation_angle(theta) < 1e-12)] = GREY
+    line_w = 0.002 * width
+    rec.log(
+        f"{root}/field/arrows",
+        rr.Arrows2D(origins=P, vectors=G * scale, colors=colors, radii=0.05 * spacing),
+        static=True,
+    )
+    seeds = [motion.positions[d][0] for d in range(motion.n_demos)]
+    extra = max(streamlines - len(seeds), 0)
+    for p in np.linspace(0.0, 4.0, extra, endpoint=False) + 0.5 / max(extra, 1):
+        seeds.append(lo + (hi - lo) * np.array([0.05 + 0.9 * edge(p, 0), 0.05 + 0.9 * edge(p, 1)]))
+    lines = trace_streamlines(model, np.array(seeds[:streamlines]), lo, hi, steps=600)
+    if lines:
+        rec.log(
+            f"{root}/field/streamlines",
+            rr.LineStrips2D(lines, colors=[(60, 60, 60, 255)], radii=line_w, draw_order=2.0),
+            static=True,
+        )
+    # the boundary often lies outside the drawn box: search a box grown by the radius
+    c = float(model.locality_radius)
+    boundary = boundary_lines(
+        model,
+        np.linspace(lo[0] - c, hi[0] + c, 200),
+        np.linspace(lo[1] - c, hi[1] + c, 200),
+        lambda uv: uv,
+    )
+    if boundary:
+        rec.log(
+            f"{root}/field/locality_boundary",
+            rr.LineStrips2D(boundary, colors=[LOCALITY_COLOR], radii=line_w, draw_order=3.0),
+            static=True,
+        )
+    rec.log(
+        f"{root}/field/identity_ball",
+        rr.LineStrips2D(
+            [circle(model.attractor, model.identity_radius)],
+            colors=[IDENTITY_COLOR],
+            radii=line_w,
+            draw_order=3.0,
+        ),
+        static=True,
+    )
+    if model.n_points:
+        targets = np.asarray(model.targets)
+        X = np.asarray(model.X)
+        rec.log(
+            f"{root}/gp_points/kappa",
+            rr.Points2D(
+                X, colors=kappa_colors(targets[:, -1]), radii=0.006 * width, draw_order=5.0
+            ),
+            static=True,
+        )
+        rec.log(
+            f"{root}/gp_points/rotation",
+            rr.Points2D(
+                X,
+                colors=angle_colors(rotation_angle(targets[:, :-1])),
+                radii=0.006 * width,
+                draw_order=5.0,
+            ),
+            static=True,
+        )
+    train = [motion.positions[d] for d in lasa.TRAIN_DEMOS]
+    held = [motion.positions[d] for d in lasa.HELDOUT_DEMOS]
+    rec.log(
+        f"{root}/demos/train",
+        rr.LineStrips2D(train, colors=[(31, 119, 180, 180)], radii=1.5 * line_w, draw_order=4.0),
+        static=True,
+    )
+    rec.log(
+        f"{root}/demos/heldout",
+        rr.LineStrips2D(held, colors=[(31, 119, 180, 110)], radii=line_w, draw_order=4.0),
+        static=True,
+    )
+    runs = run.rollouts["gpmds"]
+    groups: dict[str, list[np.ndarray]] = {"id": [], "ood": [], "failed": []}
+    for r, is_id in zip(runs, starts.is_id, strict=True):
+        key = "failed" if not r.success else ("id" if is_id else "ood")
+        groups[key].append(np.asarray(r.path))
+    colors_by = {"id": (255, 127, 14, 255), "ood": (214, 39, 40, 255), "failed": (0, 0, 0, 255)}
+    for key, paths in groups.items():
+        entity = f"{root}/rollouts/gpmds/{key}"
+        if paths:
+            rec.log(
+                entity,
+                rr.LineStrips2D(paths, colors=[colors_by[key]], radii=line_w, draw_order=6.0),
+                static=True,
+            )
+    lin = [np.asarray(r.path) for r in run.rollouts.get("linear", [])]
+    if lin:
+        rec.log(
+            f"{root}/rollouts/linear",
+            rr.LineStrips2D(lin, colors=[(120, 120, 120, 255)], radii=line_w),
+            static=True,
+        )
+    for key, mask in (("id", starts.is_id), ("ood", ~starts.is_id)):
+        rec.log(
+            f"{root}/starts/{key}",
+            rr.Points2D(
+                starts.positions[mask],
+                colors=[colors_by[key]],
+                radii=0.008 * width,
+                labels=[str(s) for s in starts.ids[mask]],
+                show_labels=False,
+                draw_order=7.0,
+            ),
+            static=True,
+        )
+    rec.log(
+        f"{root}/attractor",
+        rr.Points2D(
+            [model.attractor],
+            colors=[(0, 0, 0, 255)],
+            radii=0.015 * width,
+            labels=["x*"],
+            draw_order=8.0,
+        ),
+        static=True,
+    )
+    lines_md = [
+        f"# {name}",
+        "",
+        "| method | success ID | OOD | all | MRD ID | MRD OOD | DTW | kept |",
+    ]
+    lines_md.append("|---|---|---|---|---|---|---|---|")
+    for r in run.results:
+        sr, md = r.success_rate, r.mean_reference_distance
+        lines_md.append(
+            f"| {r.method} | {sr['id']:.0%} | {sr['ood']:.0%} | {sr['all']:.0%} | "
+            f"{md['id']:.4f} | {md['ood']:.4f} | {r.dtw:.4f} | {r.points_kept} |"
+        )
+    rec.log(
+        f"{root}/results",
+        rr.TextDocument("\n".join(lines_md), media_type=rr.MediaType.MARKDOWN),
+        static=True,
+    )
+
+
+def _log_lasa_summary(
+    rec: rr.RecordingStream, names: Sequence[str], rows: Sequence[dict[str, Any]]
+) -> None:
+    import rerun as rr
+
+    by = {(r["shape"], r["method"]): r for r in rows}
+    methods = sorted({r["method"] for r in rows}, key=lambda m: (m != "gpmds", m))
+    for group in ("id", "ood", "all"):
+        for method in methods:
+            values = [by[(n, method)]["success_rate"][group] for n in names if (n, method) in by]
+            rec.log(
+                f"summary/success_{group}/{method}",
+                rr.BarChart(np.asarray(values, dtype=float)),
+                static=True,
+            )
+    table = [
+        "# LASA benchmark",
+        "",
+        "Bars: one per shape, in this order: " + ", ".join(names),
+        "",
+        "| shape | method | success ID | OOD | all | MRD ID | MRD OOD | DTW | kept |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for n in names:
+        for method in methods:
+            r = by.get((n, method))
+            if r is None:
+                continue
+            sr, md = r["success_rate"], r["mean_reference_distance"]
+            table.append(
+                f"| {n} | {method} | {sr['id']:.0%} | {sr['ood']:.0%} | {sr['all']:.0%} | "
+                f"{md['id']:.4f} | {md['ood']:.4f} | {r['dtw']:.4f} | {r['points_kept']} |"
+            )
+    rec.log(
+        "summary/table",
+        rr.TextDocument("\n".join(table), media_type=rr.MediaType.MARKDOWN),
+        static=True,
+    )

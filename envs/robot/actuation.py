@@ -1,0 +1,243 @@
+"""Actuation: the IK reference turned into actuator commands, one physics step at a time.
+
+:class:`JointActuation` owns the arm's actuators. ``"position"`` mode: MuJoCo position
+actuators whose gains it sets from the servo bandwidth, with the target
+``ctrl = q_ref + (kv qd_ref + b(q, qd)) / kp`` (a PD servo on the tracking error with
+velocity feed-forward and bias compensation). ``"torque"`` mode: it turns the actuators
+into motors and applies the computed-torque impedance ``tau = M(q) (qdd_ref + kp e +
+kd de) + h(q, qd)`` with pinocchio's ``rnea`` (plus the joints' damping).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import numpy.typing as npt
+import pinocchio
+
+from envs.exceptions import ConfigError
+from envs.robot._util import as_index
+from envs.robot.controller_config import ControllerConfig, per_joint
+
+__all__ = ["JointActuation"]
+
+
+class JointActuation:
+    """Servo or computed-torque actuation of one arm (configures ``model`` on creation).
+
+    Args:
+        model: MuJoCo model holding the arm (its actuator parameters are changed).
+        data: its data.
+        config: controller settings (mode, bandwidths, feed-forward switches).
+        actuator_ids: one actuator per joint, base to flange.
+        qadr: the joints' ``qpos`` addresses.
+        vadr: the joints' dof addresses.
+        home_q: the home posture (the servo gains use the mass matrix there), (n,) [rad].
+        pinocchio_model: the arm's pinocchio model (required in torque mode; else the
+            bias source of the position servo, MuJoCo's ``qfrc_bias`` without it).
+        torque_limits: torque mode: motor limits (n,) [N m]; None: the actuators'
+            ``forcerange``.
+        n_substeps: physics steps per control period.
+
+    Attributes:
+        torque_limits: the motor torque limits in torque mode, (n,) [N m].
+
+    Raises:
+        ConfigError: missing or inconsistent pinocchio model or torque limits, or
+            actuators that are not position actuators in position mode.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        config: ControllerConfig,
+        *,
+        actuator_ids: np.ndarray,
+        qadr: np.ndarray,
+        vadr: np.ndarray,
+        home_q: np.ndarray,
+        pinocchio_model: pinocchio.Model | None,
+        torque_limits: npt.ArrayLike | None,
+        n_substeps: int,
+    ) -> None:
+        cfg = self.config = config
+        self.model = model
+        self.data = data
+        self.n_joints = n = len(actuator_ids)
+        self.home_q = home_q
+        self._act_ids = actuator_ids
+        self._qadr = qadr
+        self._vadr = vadr
+        self._qi = as_index(qadr)
+        self._vi = as_index(vadr)
+        self._ai = as_index(actuator_ids)
+        self._n_substeps = n_substeps
+        self._sim_dt = model.opt.timestep
+        # Pinocchio model (torque mode; optional bias source in position mode).
+        self._pin = pinocchio_model
+        self._pin_data = None
+        if pinocchio_model is not None:
+            if pinocchio_model.nq != n or pinocchio_model.nv != n:
+                raise ConfigError(
+                    f"pinocchio model must have {n} joints in the arm's order; "
+                    f"got nq={pinocchio_model.nq}, nv={pinocchio_model.nv}"
+                )
+            self._pin_data = pinocchio_model.createData()
+        elif cfg.mode == "torque":
+            raise ConfigError("mode 'torque' needs the arm's pinocchio_model")
+        self._configure(torque_limits)
+        # Gains.
+        self._torque_kp = cfg.torque_bandwidth**2
+        self._torque_kd = 2.0 * cfg.torque_damping_ratio * cfg.torque_bandwidth
+        self._dof_damping = model.dof_damping[self._vadr].copy()
+        self._tmp_joint = np.empty(n)
+        self._tmp_joint2 = np.empty(n)
+
+    def reset(self, q: np.ndarray) -> None:
+        """Start an episode at the arm joint positions ``q`` (n,) [rad]: in position mode the
+        actuators' targets are set to ``q`` (within their control range)."""
+        if self.config.mode == "position":
+            self.data.ctrl[self._act_ids] = np.clip(q, self._ctrl_lo, self._ctrl_hi)
+
+    def _home_inertia(self) -> np.ndarray:
+        """Diagonal of the joint-space mass matrix at home (armature included)."""
+        scratch = mujoco.MjData(self.model)
+        scratch.qpos[self._qadr] = self.home_q
+        mujoco.mj_forward(self.model, scratch)
+        mass = np.zeros((self.model.nv, self.model.nv))
+        mujoco.mj_fullM(self.model, scratch, mass)
+        return np.diag(mass)[self._vadr].copy()
+
+    def _configure(self, torque_limits: npt.ArrayLike | None) -> None:
+        model, cfg, ids = self.model, self.config, self._act_ids
+        self._gear = model.actuator_gear[ids, 0].copy()
+        if cfg.mode == "position":
+            kp = kv = None
+            if cfg.position_bandwidth is not None:
+                inertia = self._home_inertia()
+                kp = inertia * cfg.position_bandwidth**2
+                kv = inertia * (2.0 * cfg.position_damping_ratio * cfg.position_bandwidth)
+            elif cfg.position_kp is not None:
+                kp = per_joint("position_kp", cfg.position_kp, self.n_joints)
+                kv = per_joint("position_kv", cfg.position_kv, self.n_joints)
+            if kp is not None:
+                model.actuator_gainprm[ids, :] = 0.0
+                model.actuator_gainprm[ids, 0] = kp
+                model.actuator_biasprm[ids, :] = 0.0
+                model.actuator_biasprm[ids, 1] = -kp
+                model.actuator_biasprm[ids, 2] = -kv
+                model.actuator_gaintype[ids] = int(mujoco.mjtGain.mjGAIN_FIXED)
+                model.actuator_biastype[ids] = int(mujoco.mjtBias.mjBIAS_AFFINE)
+                model.actuator_dyntype[ids] = int(mujoco.mjtDyn.mjDYN_NONE)
+            kp_model = model.actuator_gainprm[ids, 0]
+            ok = (
+                (model.actuator_biastype[ids] == int(mujoco.mjtBias.mjBIAS_AFFINE))
+                & np.isclose(model.actuator_biasprm[ids, 1], -kp_model)
+                & (kp_model > 0)
+            )
+            if not np.all(ok):
+                raise ConfigError(
+                    "position mode needs position actuators (gain kp, bias -kp q - kv qd); "
+                    "set ControllerConfig.position_bandwidth to configure them"
+                )
+            # Actuator force is gear * (kp (ctrl - gear q) - kv gear qd) for a joint
+            # transmission; with gear 1 (the convention) this is the servo law above.
+            self._kp = kp_model.copy()
+            self._kv = -model.actuator_biasprm[ids, 2].copy()
+            self._kv_over_kp = self._kv / self._kp
+            self._ctrl_lo = np.where(
+                model.actuator_ctrllimited[ids].astype(bool),
+                model.actuator_ctrlrange[ids, 0],
+                -np.inf,
+            )
+            self._ctrl_hi = np.where(
+                model.actuator_ctrllimited[ids].astype(bool),
+                model.actuator_ctrlrange[ids, 1],
+                np.inf,
+            )
+        else:
+            if torque_limits is None:
+                if not np.all(model.actuator_forcelimited[ids]):
+                    raise ConfigError(
+                        "mode 'torque' needs torque_limits, or actuators with a forcerange"
+                    )
+                limits = np.abs(model.actuator_forcerange[ids]).min(axis=1)
+            else:
+                limits = np.asarray(torque_limits, dtype=float)
+                if limits.shape != (self.n_joints,) or not np.all(limits > 0):
+                    raise ConfigError(
+                        f"torque_limits must be positive with shape ({self.n_joints},)"
+                    )
+            model.actuator_gaintype[ids] = int(mujoco.mjtGain.mjGAIN_FIXED)
+            model.actuator_biastype[ids] = int(mujoco.mjtBias.mjBIAS_NONE)
+            model.actuator_dyntype[ids] = int(mujoco.mjtDyn.mjDYN_NONE)
+            model.actuator_gainprm[ids, :] = 0.0
+            model.actuator_gainprm[ids, 0] = 1.0
+            model.actuator_biasprm[ids, :] = 0.0
+            model.actuator_ctrllimited[ids] = 1
+            model.actuator_ctrlrange[ids, 0] = -limits / np.abs(self._gear)
+            model.actuator_ctrlrange[ids, 1] = limits / np.abs(self._gear)
+            self.torque_limits = limits.copy()
+            self._ctrl_lo = model.actuator_ctrlrange[ids, 0].copy()
+            self._ctrl_hi = model.actuator_ctrlrange[ids, 1].copy()
+
+    def _bias(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray | None) -> np.ndarray:
+        """Inverse dynamics of the arm (pinocchio), or MuJoCo's last qfrc_bias."""
+        if self._pin is not None:
+            if qdd is None:
+                return pinocchio.nonLinearEffects(self._pin, self._pin_data, q, qd)
+            return pinocchio.rnea(self._pin, self._pin_data, q, qd, qdd)
+        return self.data.qfrc_bias[self._vi]
+
+    def step(self, q_prev: np.ndarray, qd_ref: np.ndarray, qdd_ref: np.ndarray) -> None:
+        """Advance the physics by one control period, tracking the IK reference.
+
+        Args:
+            q_prev: the reference joint positions at the start of the period, (n,) [rad].
+            qd_ref: the reference joint velocity over the period, (n,) [rad/s].
+            qdd_ref: the reference joint acceleration, (n,) [rad/s^2] (torque mode).
+        """
+        model, data, cfg = self.model, self.data, self.config
+        qadr, vadr, act = self._qi, self._vi, self._ai
+        sim_dt = self._sim_dt
+        position = cfg.mode == "position"
+        for i in range(self._n_substeps):
+            # The reference at the start of this physics step (the state's time).
+            q_ref = q_prev + qd_ref * (i * sim_dt) if i else q_prev
+            q = data.qpos[qadr]
+            qd = data.qvel[vadr]
+            tmp = self._tmp_joint
+            if position:
+                # ctrl = q_ref + (kv qd_ref + b) / kp  =>  actuator force
+                # kp (q_ref - q) + kv (qd_ref - qd) + b.
+                target = self._tmp_joint2
+                target[:] = q_ref
+                if cfg.velocity_feedforward:
+                    np.multiply(self._kv_over_kp, qd_ref, out=tmp)
+                    target += tmp
+                if cfg.bias_compensation:
+                    np.divide(self._bias(q, qd, None), self._kp, out=tmp)
+                    target += tmp
+                np.maximum(target, self._ctrl_lo, out=target)
+                np.minimum(target, self._ctrl_hi, out=target)
+                data.ctrl[act] = target
+            else:
+                # Computed-torque impedance: tau = M(q) a + h(q, qd) + damping qd with
+                # a = qdd_ref + kp (q_ref - q) + kd (qd_ref - qd): one rnea call.
+                a = self._tmp_joint2
+                np.subtract(q_ref, q, out=a)
+                a *= self._torque_kp
+                np.subtract(qd_ref, qd, out=tmp)
+                tmp *= self._torque_kd
+                a += tmp
+                if cfg.acceleration_feedforward:
+                    a += qdd_ref
+                tau = self._bias(q, qd, a)
+                np.multiply(self._dof_damping, qd, out=tmp)
+                tau += tmp
+                tau /= self._gear
+                np.maximum(tau, self._ctrl_lo, out=tau)
+                np.minimum(tau, self._ctrl_hi, out=tau)
+                data.ctrl[act] = tau
+            mujoco.mj_step(model, data)

@@ -1,0 +1,239 @@
+"""The differential-IK step: mink's tasks and limits, solved by DAQP (or ``mink.solve_ik``).
+
+:class:`DifferentialIK` owns the IK reference configuration ``conf`` and moves it, once
+per control step, towards the desired end-effector pose: a :class:`mink.FrameTask` on
+the end-effector site, a small :class:`mink.PostureTask` towards ``home``,
+:class:`mink.ConfigurationLimit`, :class:`mink.VelocityLimit` and optionally the
+obstacle-avoidance limit (:mod:`envs.robot.obstacle_limit`). The ``"box"`` backend hands
+the same problem to DAQP with the joint limits as simple bounds; ``"mink"`` calls
+:func:`mink.solve_ik` (the reference; both give the same solution).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from ctypes import c_int
+
+import daqp
+import mink
+import mujoco
+import numpy as np
+import numpy.typing as npt
+
+from envs.exceptions import ConfigError
+from envs.robot._util import as_index
+from envs.robot.controller_config import ControllerConfig, per_joint
+from envs.robot.obstacle_limit import ObstacleAvoidanceLimit
+
+__all__ = ["DifferentialIK"]
+
+_NO_BOUND = 1e30  # DAQP's "no bound".
+_DEFAULT_VMAX = 2.0  # [rad/s], when neither the config nor the arm gives limits
+
+
+class DifferentialIK:
+    """The IK problem of one arm, built once and solved every control step.
+
+    Args:
+        model: MuJoCo model holding the arm.
+        config: controller settings (costs, gains, margins, backend).
+        joint_names: the arm's joints, base to flange.
+        joint_ids: their joint ids.
+        qadr: their ``qpos`` addresses.
+        vadr: their dof addresses.
+        site_name: the end-effector site.
+        home_q: posture-task target, shape (n,), [rad].
+        velocity_limits: joint speed limits, shape (n,), [rad/s], used unless
+            ``config.max_joint_velocity`` is set; None: 2 rad/s.
+        collision_limit: the obstacle-avoidance limit, or None.
+
+    Attributes:
+        conf: the IK reference configuration (:class:`mink.Configuration`).
+        frame_task, posture_task: the mink tasks.
+        collision_limit: the obstacle-avoidance limit, or None.
+        q_lower, q_upper: joint bounds the IK keeps, shape (n,), [rad].
+        velocity_limits: the joint speed limits in use, shape (n,), [rad/s].
+
+    Raises:
+        ConfigError: ``velocity_limits`` is not positive with shape (n,).
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        config: ControllerConfig,
+        *,
+        joint_names: Sequence[str],
+        joint_ids: np.ndarray,
+        qadr: np.ndarray,
+        vadr: np.ndarray,
+        site_name: str,
+        home_q: np.ndarray,
+        velocity_limits: npt.ArrayLike | None,
+        collision_limit: ObstacleAvoidanceLimit | None,
+    ) -> None:
+        cfg = self.config = config
+        n = len(joint_names)
+        self._jnt_ids = joint_ids
+        self._qadr = qadr
+        self._vadr = vadr
+        self._qi = as_index(qadr)
+        self._vi = as_index(vadr)
+        self._dt = cfg.control_dt
+        self.conf = mink.Configuration(model)
+        self.frame_task = mink.FrameTask(
+            site_name,
+            "site",
+            position_cost=cfg.position_cost,
+            orientation_cost=cfg.orientation_cost,
+            lm_damping=cfg.frame_lm_damping,
+        )
+        self.posture_task = mink.PostureTask(model, cost=cfg.posture_cost)
+        self.config_limit = mink.ConfigurationLimit(
+            model, gain=cfg.limit_gain, min_distance_from_limits=cfg.limit_margin
+        )
+        if cfg.max_joint_velocity is not None:
+            vmax = per_joint("max_joint_velocity", cfg.max_joint_velocity, n)
+        elif velocity_limits is not None:
+            vmax = np.asarray(velocity_limits, dtype=float)
+            if vmax.shape != (n,) or not np.all(np.isfinite(vmax)) or np.any(vmax <= 0):
+                raise ConfigError(f"velocity_limits must be positive with shape ({n},)")
+        else:
+            vmax = np.full(n, _DEFAULT_VMAX)
+        self.velocity_limits = vmax.copy()
+        self._velocity_limit = mink.VelocityLimit(
+            model, {j: float(v) for j, v in zip(joint_names, vmax, strict=True)}
+        )
+        self.collision_limit = collision_limit
+        self._tasks = [self.frame_task, self.posture_task]
+        self._limits: list[mink.Limit] = [self.config_limit, self._velocity_limit]
+        if self.collision_limit is not None:
+            self._limits.append(self.collision_limit)
+
+        nv = model.nv
+        self._nv = nv
+        self._vmax_dt = vmax * self._dt
+        arm_lower = self.config_limit.lower[self._qadr]
+        arm_upper = self.config_limit.upper[self._qadr]
+        unlimited = ~model.jnt_limited[self._jnt_ids].astype(bool)
+        arm_lower[unlimited] = -np.inf
+        arm_upper[unlimited] = np.inf
+        self.q_lower = arm_lower
+        self.q_upper = arm_upper
+        # Scratch buffers for the box backend.
+        self._H = np.empty((nv, nv))
+        self._c = np.empty(nv)
+        self._lohi = np.zeros((2, nv))
+        self._lo = self._lohi[0]
+        self._hi = self._lohi[1]
+        self._no_rows = np.zeros((0, nv))
+        self._sense = np.zeros(nv, dtype=c_int)
+        self._dq = np.zeros(nv)
+        self._damping = 1e-12  # mink.solve_ik's default Levenberg-Marquardt damping
+        self._posture_diag = np.zeros(nv)
+        self._frozen = np.ones(nv, dtype=bool)
+        self._frozen[self._vadr] = False
+        self._any_frozen = bool(self._frozen.any())
+        self._posture_diag[:] = 1.0  # frozen dofs: any positive curvature (dq = 0 there)
+        self._posture_diag[self._vadr] = cfg.posture_cost**2
+        self._posture_c_scale = cfg.posture_cost**2 * self.posture_task.gain
+        self._eye = np.eye(nv)
+        self._mu_eye = np.empty((nv, nv))
+        self._posture_hessian = np.diag(self._posture_diag + self._damping)
+        self._posture_target_arm = np.asarray(home_q, dtype=float).copy()
+        # Joint bounds on dq: views into _lo / _hi when the arm dofs are contiguous.
+        self._bounds_copy = not isinstance(self._vi, slice)
+        self._bounds_arm = np.zeros((2, n)) if self._bounds_copy else self._lohi[:, self._vi]
+        self._lo_arm = self._bounds_arm[0]
+        self._hi_arm = self._bounds_arm[1]
+        self._q_limits = np.stack([self.q_lower, self.q_upper])
+        self._bounds_floor = np.stack([-self._vmax_dt, np.full(n, -np.inf)])
+        self._bounds_ceil = np.stack([np.full(n, np.inf), self._vmax_dt])
+        self._near_offset = np.array([[1e-9], [-1e-9]])
+        self._bounds_near = np.zeros((2, n))
+        self._perr = np.empty(n)
+
+    def solve(self) -> tuple[np.ndarray, bool, bool]:
+        """Return (dq over one control period, solver failed, limit active)."""
+        cfg, conf, dt = self.config, self.conf, self._dt
+        try:
+            if cfg.ik_backend == "mink":
+                v = mink.solve_ik(
+                    conf,
+                    self._tasks,
+                    dt,
+                    cfg.solver,
+                    damping=self._damping,
+                    limits=self._limits,
+                )
+                dq = self._dq
+                np.multiply(v, dt, out=dq)
+                dq[self._frozen] = 0.0
+                self._box_bounds(conf.data.qpos[self._qi])
+            else:
+                dq = self._solve_box()
+        except (mink.MinkError, ValueError, np.linalg.LinAlgError):
+            dq = None
+        if dq is None or not np.isfinite(dq).all():
+            self._dq[:] = 0.0
+            return self._dq, True, False
+        arm = dq[self._vi]
+        near = self._bounds_near  # (lower + 1e-9, upper - 1e-9), from _box_bounds
+        limit_active = bool((arm <= near[0]).any() or (arm >= near[1]).any())
+        return dq, False, limit_active
+
+    def _box_bounds(self, q: np.ndarray) -> None:
+        """Joint position (ConfigurationLimit) and velocity (VelocityLimit) bounds on dq."""
+        # Rows (lower, upper) at once: gain (limit - q), clipped to -vmax dt from
+        # below (lower row) and to vmax dt from above (upper row).
+        bounds = self._bounds_arm
+        np.subtract(self._q_limits, q, out=bounds)
+        bounds *= self.config_limit.gain
+        np.maximum(bounds, self._bounds_floor, out=bounds)
+        np.minimum(bounds, self._bounds_ceil, out=bounds)
+        lo = self._lo_arm
+        np.minimum(lo, self._hi_arm, out=lo)  # never an empty box (q_ref stays inside)
+        np.add(bounds, self._near_offset, out=self._bounds_near)
+        if self._bounds_copy:
+            self._lo[self._vi] = lo
+            self._hi[self._vi] = self._hi_arm
+
+    def _solve_box(self) -> np.ndarray | None:
+        """The mink QP, solved by DAQP with the joint limits as simple bounds."""
+        conf = self.conf
+        nv = self._nv
+        # FrameTask: mink computes its weighted error and Jacobian.
+        W, e, mu = self.frame_task.compute_qp_residual(conf)
+        H = W.T @ W
+        c = e @ W
+        np.negative(c, out=c)
+        # PostureTask: Jacobian identity, error q - q_home (hinge and slide joints), so
+        # H += cost^2 I and c += cost^2 * gain * (q - q_home) on the arm dofs.
+        q = conf.data.qpos[self._qi]
+        perr = np.subtract(q, self._posture_target_arm, out=self._perr)
+        perr *= self._posture_c_scale
+        c[self._vi] += perr
+        H += self._posture_hessian
+        if mu:
+            H += np.multiply(self._eye, mu, out=self._mu_eye)
+        self._box_bounds(q)
+        rows, upper, lower, sense = self._no_rows, self._hi, self._lo, self._sense
+        limit = self.collision_limit
+        if limit is not None:
+            survivors = limit._broadphase_survivors(conf.data)
+            if survivors.size:
+                G, h = limit.active_rows(conf, self._dt, survivors)
+                m = h.shape[0]
+                if m:
+                    rows = G
+                    upper = np.concatenate([self._hi, h])
+                    lower = np.concatenate([self._lo, np.full(m, -_NO_BOUND)])
+                    sense = np.zeros(nv + m, dtype=c_int)
+        x, _, exitflag, _ = daqp.solve(H, c, rows, upper, lower, sense)
+        if exitflag <= 0:
+            return None
+        dq = self._dq
+        dq[:] = x
+        if self._any_frozen:
+            dq[self._frozen] = 0.0
+        return dq

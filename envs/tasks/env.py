@@ -1,0 +1,313 @@
+"""The ``dm_env`` environment every task runs in.
+
+A :class:`TaskEnv` puts a :class:`envs.tasks.base.Task` into MuJoCo: the action is the
+end-effector Cartesian velocity (3,) [m/s], followed through
+:class:`envs.robot.controller.CartesianVelocityController` (mink IK); observations are
+the end-effector position and velocity and the joint positions; :attr:`TaskEnv.info`
+says, after each step, whether the task has succeeded, whether the arm touches an
+obstacle and whether the teacher drove the step.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from typing import Protocol
+
+import dm_env
+import mujoco
+import numpy as np
+from dm_env import specs
+
+from envs.exceptions import EnvsError, InvalidCommandError
+from envs.robot.controller import CartesianVelocityController, ControllerConfig
+from envs.robot.scene import build_scene, compile_scene
+from envs.tasks.base import MAX_ACTION, Intent, StepInfo, Task, Tracker
+
+__all__ = ["TaskEnv", "Teacher"]
+
+
+class Teacher(Protocol):
+    """What :class:`TaskEnv` asks of a teacher (e.g. the scripted teacher of
+    :mod:`envs.teaching.teacher`).
+
+    Attributes:
+        enabled: False for the ``none`` profile (it never acts).
+        active: True while the teacher drives.
+        time_used: teacher time used in this episode [s].
+        budget: teacher time allowed per episode [s].
+    """
+
+    enabled: bool
+    active: bool
+    time_used: float
+    budget: float
+
+    def begin_episode(self, intent: Intent) -> None:
+        """Start an episode with the task's intent."""
+
+    def act(
+        self, t: float, x: np.ndarray, v: np.ndarray, clearance: float
+    ) -> tuple[np.ndarray, bool]:
+        """The velocity (3,) [m/s] to command at time ``t`` [s], and whether it drives."""
+
+
+class TaskEnv(dm_env.Environment):
+    """A task in MuJoCo as a ``dm_env.Environment``.
+
+    Args:
+        task: the task.
+        seed: seed of the environment's ``np.random.Generator`` (training starts, the
+            noisy teacher); the same seed gives the same trajectory.
+
+    The action is the end-effector velocity in the world frame, shape (3,), [m/s]
+    (orientation held). Observations: ``ee_position`` (3,) [m], ``ee_velocity`` (3,)
+    [m/s], ``joint_positions`` (7,) [rad]. The reward is 1 on steps where the task has
+    succeeded, else 0. An episode ends on success, on a failure the task detects
+    (contact, stall) or at the time limit.
+    """
+
+    def __init__(self, task: Task, seed: int = 0) -> None:
+        self.task = task
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.scene = build_scene(task.scene_config())
+        self.model = compile_scene(self.scene.root)
+        self.data = mujoco.MjData(self.model)
+        names = self.scene.names
+        self.names = names
+        self._key = self.model.key(names.keyframe).id
+        mujoco.mj_resetDataKeyframe(self.model, self.data, self._key)
+        self.controller = CartesianVelocityController.from_scene(
+            self.model,
+            self.data,
+            names,
+            config=ControllerConfig(mode=task.config.control_mode),
+            avoid=task.avoid_geoms(names),
+        )
+        self.controller.reset()
+        m = self.model
+        self._arm_ids = np.array([m.geom(g).id for g in names.arm_collision_geoms])
+        self._obs_ids = np.array([m.geom(g).id for g in task.contact_geoms(names)], dtype=int)
+        self._is_arm = np.zeros(m.ngeom, dtype=bool)
+        self._is_arm[self._arm_ids] = True
+        self._is_obs = np.zeros(m.ngeom, dtype=bool)
+        self._is_obs[self._obs_ids] = True
+        self._qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in names.joints])
+        self._dt = self.controller.config.control_dt
+        self.teacher: Teacher | None = None
+        self._tracker: Tracker | None = None
+        self._intent: Intent | None = None
+        self._start: np.ndarray | None = None
+        self._v = np.zeros(3)
+        self._x = self.controller.ee_position
+        self._slow_time = 0.0
+        self._done = True
+        self._info: StepInfo | None = None
+        self.failure = ""
+
+    # ------------------------------------------------------------------ dm_env API
+    def observation_spec(self) -> OrderedDict[str, specs.Array]:
+        return OrderedDict(
+            ee_position=specs.Array((3,), np.float64, "ee_position"),
+            ee_velocity=specs.Array((3,), np.float64, "ee_velocity"),
+            joint_positions=specs.Array((7,), np.float64, "joint_positions"),
+        )
+
+    def action_spec(self) -> specs.BoundedArray:
+        return specs.BoundedArray((3,), np.float64, -MAX_ACTION, MAX_ACTION, "ee_velocity_command")
+
+    def reset(self, start: np.ndarray | None = None) -> dm_env.TimeStep:
+        """Start an episode.
+
+        Args:
+            start: the end-effector start (3,) [m]; None draws a training start from the
+                environment's generator. The arm is driven there from ``home`` first
+                (not part of the episode), then the episode clock starts at 0.
+
+        Returns:
+            The first TimeStep.
+        """
+        task = self.task
+        if start is None:
+            start = task.training_start(self.rng)
+        start = np.asarray(start, dtype=float)
+        task.check_points(start, "the start", starts=True)
+        m, d, ctrl = self.model, self.data, self.controller
+        mujoco.mj_resetDataKeyframe(m, d, self._key)
+        ctrl.reset()
+        for wp in task.transit_waypoints(start, ctrl.ee_position):
+            self._drive_to(np.asarray(wp, dtype=float), final=False)
+        self._drive_to(start, final=True)
+        d.qvel[:] = 0.0
+        d.time = 0.0
+        mujoco.mj_forward(m, d)
+        ctrl.reset()
+        self._start = start.copy()
+        self._x = ctrl.ee_position
+        self._intent = task.intent(start)
+        self._tracker = task.tracker(start)
+        if self.teacher is not None:
+            self.teacher.begin_episode(self._intent)
+        self._v = np.zeros(3)
+        self._slow_time = 0.0
+        self._done = False
+        self.failure = ""
+        self._info = StepInfo(
+            0.0, False, False, False, self._clearance(), np.zeros(3), np.zeros(3),
+            np.zeros(3), 0.0, False,
+        )  # fmt: skip
+        return dm_env.restart(self._observation())
+
+    def step(self, action: np.ndarray) -> dm_env.TimeStep:
+        """Advance one control period (2 ms) with the end-effector velocity ``action``."""
+        if self._done:
+            return self.reset()
+        try:
+            v = np.asarray(action, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InvalidCommandError(f"action must be 3 numbers, got {action!r}") from exc
+        if v.shape != (3,) or not np.isfinite(v).all():
+            raise InvalidCommandError(f"action must be finite of shape (3,), got {v!r}")
+        if np.abs(v).max() > MAX_ACTION:
+            raise InvalidCommandError(
+                f"action components must be within +-{MAX_ACTION} m/s, got {v.tolist()}"
+            )
+        ctrl, task = self.controller, self.task
+        x = self._x
+        t = float(self.data.time)
+        clearance = self._clearance()
+        active = False
+        cmd = v
+        if self.teacher is not None:
+            cmd, active = self.teacher.act(t, x, v, clearance)
+        status = ctrl.step(cmd)
+        contact = self._contact()
+        x_new = ctrl.ee_position
+        self._x = x_new
+        t_new = float(self.data.time)
+        self._v = status.achieved_velocity
+        tracker = self._tracker
+        assert tracker is not None
+        tracker.update(t_new, x_new, self._v, contact)
+        speed = math.sqrt(float(self._v @ self._v))
+        self._slow_time = self._slow_time + self._dt if speed < task.config.stall_speed else 0.0
+        if tracker.done:
+            self._done = True
+            self.failure = "" if tracker.success else getattr(tracker, "failure", "failed")
+        elif self._slow_time >= task.config.stall_time and self._may_stall(t_new):
+            self._done = True
+            self.failure = "stalled"
+        elif t_new >= task.config.time_limit - 1e-9:
+            self._done = True
+            self.failure = "" if tracker.success else "time limit"
+        nc = math.sqrt(float(cmd @ cmd))
+        self._info = StepInfo(
+            t_new,
+            tracker.success,
+            contact,
+            active,
+            clearance,
+            np.array(cmd, dtype=float),
+            v,
+            self._v,
+            status.velocity_error / max(nc, 1e-6),
+            status.saturated,
+        )
+        obs = self._observation()
+        reward = 1.0 if tracker.success else 0.0
+        if self._done:
+            return dm_env.termination(reward, obs)
+        return dm_env.transition(reward, obs)
+
+    # ------------------------------------------------------------------ accessors
+    @property
+    def info(self) -> StepInfo:
+        """What the last step did (success, contact, teacher intervention...)."""
+        if self._info is None:
+            raise EnvsError("call reset() first")
+        return self._info
+
+    @property
+    def tracker(self) -> Tracker:
+        """The success tracker of the current episode."""
+        if self._tracker is None:
+            raise EnvsError("call reset() first")
+        return self._tracker
+
+    @property
+    def intent(self) -> Intent:
+        """The teacher's intent for the current episode."""
+        if self._intent is None:
+            raise EnvsError("call reset() first")
+        return self._intent
+
+    @property
+    def ee_position(self) -> np.ndarray:
+        """End-effector position, shape (3,), [m]."""
+        return self.controller.ee_position
+
+    @property
+    def done(self) -> bool:
+        """Whether the current episode has ended."""
+        return self._done
+
+    # ------------------------------------------------------------------ internals
+    def _may_stall(self, t: float) -> bool:
+        """A stall ends the episode unless a teacher could still step in."""
+        teacher = self.teacher
+        if teacher is None or not teacher.enabled:
+            return True
+        return not teacher.active and not (
+            teacher.time_used < teacher.budget and t < self.intent.engage_after
+        )
+
+    def _observation(self) -> OrderedDict[str, np.ndarray]:
+        return OrderedDict(
+            ee_position=self._x,
+            ee_velocity=np.array(self._v),
+            joint_positions=self.data.qpos[self._qadr].copy(),
+        )
+
+    def _clearance(self) -> float:
+        if self._obs_ids.size == 0:
+            return math.inf
+        m, d = self.model, self.data
+        best = 0.05
+        for a in self._arm_ids:
+            for o in self._obs_ids:
+                dist = mujoco.mj_geomDistance(m, d, int(a), int(o), 0.05, None)
+                best = min(best, dist)
+        return best
+
+    def _contact(self) -> bool:
+        n = self.data.ncon
+        if n == 0 or self._obs_ids.size == 0:
+            return False
+        g = self.data.contact.geom[:n]
+        a, b = g[:, 0], g[:, 1]
+        hit = (self._is_arm[a] & self._is_obs[b]) | (self._is_obs[a] & self._is_arm[b])
+        return bool(hit.any())
+
+    def _drive_to(self, target: np.ndarray, *, final: bool) -> None:
+        """Move the end effector to ``target`` with a proportional law (unrecorded)."""
+        ctrl = self.controller
+        tol = 5e-4 if final else 5e-3
+        for _ in range(int(6.0 / self._dt)):
+            e = target - ctrl.ee_position
+            dist = math.sqrt(float(e @ e))
+            if dist < tol:
+                if not final:
+                    return
+                if math.sqrt(float(self._v @ self._v)) < 2e-3:
+                    return
+            v = 10.0 * e
+            n = math.sqrt(float(v @ v))
+            if n > 0.25:
+                v *= 0.25 / n
+            self._v = ctrl.step(v).achieved_velocity
+        e = target - ctrl.ee_position
+        raise EnvsError(
+            f"could not bring the end effector to {np.round(target, 4).tolist()} "
+            f"(still {math.sqrt(float(e @ e)) * 1e3:.1f} mm away)"
+        )
