@@ -1,8 +1,8 @@
-"""Measured quality of the Cartesian-velocity controller (envs.controller).
+"""Measured quality of the Cartesian-velocity controller (envs.robot.controller).
 
 For each arm and command mode, straight-line and circular end-effector velocity
 profiles in the three planes (xy, xz, yz) of the documented workspace box
-(``envs.controller.WORKSPACES``):
+(``envs.robot.controller.WORKSPACES``):
 
 - line: along the plane's diagonal, from 0.8 of one corner to 0.8 of the opposite one;
 - circle: one turn around the box centre, radius 0.8 of the smaller half-size.
@@ -42,9 +42,9 @@ import mink
 import mujoco
 import numpy as np
 
-from envs.arms import ARMS
-from envs.controller import MODES, WORKSPACES, CartesianVelocityController, ControllerConfig
-from envs.scene import SceneConfig, build_scene, compile_scene
+from envs.robot.arms import ARMS
+from envs.robot.controller import MODES, WORKSPACES, CartesianVelocityController, ControllerConfig
+from envs.robot.scene import SceneConfig, build_scene, compile_scene
 
 PLANES = {"xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}
 RAMP = 0.1  # [s]

@@ -1,16 +1,16 @@
-"""Cost of rerun logging (envs.rerun_log.RerunHook) on a scripted corrected run.
+"""Cost of rerun logging (envs.outputs.rerun.RerunHook) on a scripted corrected run.
 
 A stand-in for the task runner that exercises every hook method on a real scene: the
-KUKA arm on the table with an obstacle box and a target (``envs.scene``), the real
-Cartesian-velocity controller (``envs.controller``), a 3-D GP-MDS on the linear DS to the
+KUKA arm on the table with an obstacle box and a target (``envs.robot.scene``), the real
+Cartesian-velocity controller (``envs.robot.controller``), a 3-D GP-MDS on the linear DS to the
 target. Each episode starts at ``home``; LMDS drives at most 0.15 m/s towards the target;
 in training episodes a scripted teacher takes over for a stretch of the path and pushes
 the end effector up and sideways, its (x, v) pairs are added to GP-MDS after the
 episode (``learning_update``); the last episode is an evaluation episode. Every control
-step builds the :class:`envs.hooks.StepRecord` the runner would (with the GP-MDS
+step builds the :class:`envs.teaching.hooks.StepRecord` the runner would (with the GP-MDS
 kappa and rotation angle at the end effector).
 
-The same run is timed without a hook and with :class:`envs.rerun_log.RerunHook`
+The same run is timed without a hook and with :class:`envs.outputs.rerun.RerunHook`
 (alternating, ``--repeats`` times each, in one process); the figures are the medians.
 
 Run: ``python benchmarks/bench_rerun.py [--episodes 4] [--steps 1000] [--every 10]
@@ -30,9 +30,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from envs.controller import CartesianVelocityController
-from envs.hooks import NullHook, StepRecord
-from envs.scene import BoxSpec, SceneConfig, TargetSpec, build_scene, compile_scene
+from envs.robot.controller import CartesianVelocityController
+from envs.teaching.hooks import NullHook, StepRecord
+from envs.robot.scene import BoxSpec, SceneConfig, TargetSpec, build_scene, compile_scene
 from lmds import GPMDS, LinearDS
 
 GOAL = (0.62, 0.12, 0.22)  # [m]
@@ -84,7 +84,7 @@ def drive(
     """Run the scripted corrected run, calling ``hook`` as the task runner does.
 
     Args:
-        hook: a :class:`envs.hooks.RunHook` (``NullHook()`` for none).
+        hook: a :class:`envs.teaching.hooks.RunHook` (``NullHook()`` for none).
         episodes: episodes; all but the last are training episodes (teacher on).
         steps: control steps per episode.
         arm: ``"kuka"`` or ``"wam"``.
@@ -183,7 +183,7 @@ def drive(
 
 def main() -> None:
     """Time the scripted run with and without the hook and print the figures."""
-    from envs.rerun_log import RerunHook
+    from envs.outputs.rerun import RerunHook
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--episodes", type=int, default=4)

@@ -7,7 +7,7 @@ and a top view (x-y) of:
 - every reachable flange position (grey),
 - the positions reached with the flange pointing down within ``--tilt`` of the
   ``home`` orientation (blue): the orientation the controller holds by default,
-- the documented tracking box ``envs.controller.WORKSPACES[arm]`` (red) and the home
+- the documented tracking box ``envs.robot.controller.WORKSPACES[arm]`` (red) and the home
   end-effector position (black cross).
 
 Run: ``python benchmarks/workspace.py [--samples N] [--seed S] [--out docs/workspace.png]``
@@ -28,8 +28,8 @@ import mujoco
 import numpy as np
 from matplotlib.patches import Rectangle
 
-from envs.arms import ARMS, arm_spec
-from envs.controller import WORKSPACES
+from envs.robot.arms import ARMS, arm_spec
+from envs.robot.controller import WORKSPACES
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -40,7 +40,7 @@ def sample_workspace(
     """Sample flange positions of an arm.
 
     Args:
-        arm: One of ``envs.arms.ARMS``.
+        arm: One of ``envs.robot.arms.ARMS``.
         samples: Number of joint configurations.
         rng: Random generator.
 

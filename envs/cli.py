@@ -14,35 +14,23 @@ reported before anything runs, with exit status 2, and leaves no result files.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from collections.abc import Sequence
 from typing import Any
 
+from envs.commands.common import (
+    TASK_EPILOG,
+    check_job,
+    collect_overrides,
+    eprint,
+    make_hook,
+    parse_sets,
+    summary_line,
+    write_outputs,
+)
+from envs.commands.suite import add_suite, summarise_suite
 
-def _parse_value(text: str) -> Any:
-    import json
-
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError:
-        return text
-
-
-def _parse_sets(items: Sequence[str]) -> dict[str, Any]:
-    from envs.exceptions import ConfigError
-
-    out: dict[str, Any] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise ConfigError(f"--set expects key=value, got {item!r}")
-        out[key.strip()] = _parse_value(value.strip())
-    return out
-
-
-def _eprint(*args: Any) -> None:
-    print(*args, file=sys.stderr, flush=True)
+__all__ = ["build_parser", "main", "summarise_suite"]
 
 
 # ---------------------------------------------------------------------------- lasa
@@ -85,7 +73,7 @@ def _add_lasa(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_lasa(args: argparse.Namespace) -> int:
-    from envs.outputs.results import versions, write_json_atomic
+    from envs.outputs.results import versions
     from lmds import lasa
     from lmds.lasa_benchmark import (
         TABLE_HEADER,
@@ -101,18 +89,18 @@ def _cmd_lasa(args: argparse.Namespace) -> int:
             raise SystemExit(
                 f"lmds-bench lasa: unknown shape {n!r}; valid: {', '.join(lasa.NAMES)}"
             )
-    settings = LasaSettings().replace(**_parse_sets(args.set))
+    settings = LasaSettings().replace(**parse_sets(args.set))
     if args.workers < 1:
         raise SystemExit("lmds-bench lasa: --workers must be >= 1")
-    _eprint(f"LASA benchmark (lasa-rollouts-v4): {len(names)} shape(s), {args.workers} worker(s)")
-    _eprint(f"settings: {vars(settings)}")
+    eprint(f"LASA benchmark (lasa-rollouts-v4): {len(names)} shape(s), {args.workers} worker(s)")
+    eprint(f"settings: {vars(settings)}")
     print(TABLE_HEADER, flush=True)
     t0 = time.perf_counter()
 
     def progress(done: int, total: int, res: list[dict[str, Any]]) -> None:
         for r in res:
             print(format_row(r), flush=True)
-        _eprint(f"  [{done}/{total}] {res[0]['shape']} done, {time.perf_counter() - t0:.1f} s")
+        eprint(f"  [{done}/{total}] {res[0]['shape']} done, {time.perf_counter() - t0:.1f} s")
 
     results = run_benchmark(
         names, settings, workers=args.workers, plots_dir=args.plots, progress=progress
@@ -131,41 +119,25 @@ def _cmd_lasa(args: argparse.Namespace) -> int:
             f"query {s['query_us_mean']:.1f} us"
         )
     print(f"wall time {wall:.1f} s")
-    if args.json:
-        doc = {
-            "protocol": lasa.PROTOCOL,
-            "settings": vars(settings),
-            "results": results,
-            "summary": summary,
-            "wall_s": wall,
-            "versions": versions(),
-        }
-        write_json_atomic(args.json, doc)
-        _eprint(f"wrote {args.json}")
-    if args.rerun:
+    doc = {
+        "protocol": lasa.PROTOCOL,
+        "settings": vars(settings),
+        "results": results,
+        "summary": summary,
+        "wall_s": wall,
+        "versions": versions(),
+    }
+
+    def record(path: str) -> None:
         from envs.outputs.rerun import log_lasa
 
-        log_lasa(args.rerun, names, settings)
-        _eprint(f"wrote {args.rerun}")
+        log_lasa(path, names, settings)
+
+    write_outputs(args.json, doc, args.rerun, record)
     return 0
 
 
 # ---------------------------------------------------------------------------- tasks
-_TASK_EPILOG = (
-    "Overrides: --set KEY=VALUE (repeatable; VALUE is JSON: 0.02, true, [0.5, 0.1, 0.3], "
-    "or a bare string) and --config FILE.json (an object of key: value pairs; --set wins). "
-    "Keys are the task config's fields: `lmds-bench list --keys` prints them with defaults."
-)
-
-
-def _overrides(args: argparse.Namespace) -> dict[str, Any]:
-    from envs.tasks.config import load_overrides
-
-    out: dict[str, Any] = {}
-    if getattr(args, "config", None):
-        out.update(load_overrides(args.config))
-    out.update(_parse_sets(args.set))
-    return out
 
 
 def _add_list(sub: argparse._SubParsersAction) -> None:
@@ -211,7 +183,7 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
             "teacher from the task's held-out starts. Prints progress and a summary; "
             "--json writes the full result."
         ),
-        epilog=_TASK_EPILOG,
+        epilog=TASK_EPILOG,
     )
     p.add_argument("task", help="task name (see `lmds-bench list`)")
     p.add_argument("--arm", help="wam or kuka (default: the task's default arm)")
@@ -237,55 +209,15 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_cmd_run)
 
 
-def _check_job(task: str, arm: str | None, teacher: str, overrides: dict[str, Any]) -> Any:
-    """Validate a run's inputs without simulating (raises EnvsError)."""
-    from envs.exceptions import UnknownNameError
-    from envs.tasks.registry import make_task
-    from envs.teaching.teacher import PROFILES
-
-    if teacher not in PROFILES:
-        raise UnknownNameError(
-            f"unknown teacher profile {teacher!r}; available: {', '.join(PROFILES)}"
-        )
-    return make_task(task, arm, overrides)
-
-
-def _make_hook(path: str | None) -> Any:
-    if not path:
-        return None
-    try:
-        from envs.outputs.rerun import RerunHook
-    except ImportError as exc:  # the logger is optional
-        from envs.exceptions import ConfigError
-
-        raise ConfigError(f"--rerun needs envs.outputs.rerun.RerunHook: {exc}") from exc
-    return RerunHook(path)
-
-
-def _summary_line(r: dict[str, Any]) -> str:
-    ets = r["episodes_to_success"]
-    t = r["timings"]
-    return (
-        f"{r['task']:<18} {r['arm']:<5} {r['teacher']:<8} seed {r['seed']:<3} "
-        f"success {'yes' if r['success'] else 'no ':<3} "
-        f"episodes {'-' if ets is None else ets!s:<2} "
-        f"eval {r['evaluation_success_rate']:.0%} "
-        f"corr {r['correction_time_s']:.1f} s points {r['points_kept']} "
-        f"RTF train {t['real_time_factor_train']:.1f}x eval {t['real_time_factor_eval']:.1f}x "
-        f"({t['total_s']:.1f} s)"
-    )
-
-
 def _cmd_run(args: argparse.Namespace) -> int:
-    from envs.outputs.results import write_json_atomic
     from envs.teaching.loop import run_task
 
-    overrides = _overrides(args)
+    overrides = collect_overrides(args)
     if args.episodes is not None:
         overrides["max_episodes"] = args.episodes
-    task = _check_job(args.task, args.arm, args.teacher, overrides)
-    hook = _make_hook(args.rerun)
-    _eprint(
+    task = check_job(args.task, args.arm, args.teacher, overrides)
+    hook = make_hook(args.rerun)
+    eprint(
         f"{task.name} on {task.arm}, teacher {args.teacher}, seed {args.seed}, "
         f"up to {task.config.max_episodes} training episode(s)"
     )
@@ -296,185 +228,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         args.teacher,
         task.config,
         hook=hook,
-        progress=_eprint,
+        progress=eprint,
     )
-    print(_summary_line(result))
+    print(summary_line(result))
     for key, value in result["metrics"].items():
         print(f"  {key}: {value:.4g}" if isinstance(value, float) else f"  {key}: {value}")
-    if args.json:
-        write_json_atomic(args.json, result)
-        _eprint(f"wrote {args.json}")
-    if args.rerun:
-        _eprint(f"wrote {args.rerun}")
-    return 0
-
-
-def _add_suite(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "suite",
-        help="every task x arm x teacher over several seeds, in parallel, with a summary",
-        description=(
-            "Run every task on every arm with each teacher profile over several seeds, in a "
-            "process pool, print one line per run as it finishes and a summary table "
-            "(success rate, episodes to success, evaluation success rate, correction time, "
-            "real-time factors). --out DIR writes one JSON per run, --json one document "
-            "with every result and the summary."
-        ),
-        epilog=_TASK_EPILOG + " Overrides apply to every task that has the key.",
-    )
-    p.add_argument("--tasks", default="all", help="comma-separated task names or 'all'")
-    p.add_argument("--arms", default="wam,kuka", help="comma-separated arms (default wam,kuka)")
-    p.add_argument(
-        "--teachers", default="perfect,none", help="comma-separated profiles (default perfect,none)"
-    )
-    p.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1 per combination (default 3)")
-    p.add_argument("--episodes", type=int, help="most training episodes per run")
-    p.add_argument(
-        "--set",
-        metavar="KEY=VALUE",
-        action="append",
-        default=[],
-        help="override one config value (repeatable; see below)",
-    )
-    p.add_argument("--config", metavar="FILE.json", help="overrides from a JSON file")
-    p.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
-    p.add_argument("--json", metavar="PATH", help="write all results and the summary as JSON")
-    p.add_argument("--out", metavar="DIR", help="write one JSON per run into DIR")
-    p.add_argument("--rerun", metavar="PATH.rrd", help="rerun recording (forces --workers 1)")
-    p.set_defaults(func=_cmd_suite)
-
-
-def _suite_job(job: tuple[str, str, str, int, dict[str, Any]]) -> dict[str, Any]:
-    from envs.teaching.loop import run_task
-
-    task, arm, teacher, seed, overrides = job
-    return run_task(task, arm, seed, teacher, overrides)
-
-
-def summarise_suite(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One row per (task, arm, teacher): rates and means over the seeds."""
-    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = {}
-    for r in results:
-        groups.setdefault((r["task"], r["arm"], r["teacher"]), []).append(r)
-    rows = []
-    for (task, arm, teacher), rs in sorted(groups.items()):
-        ets = [r["episodes_to_success"] for r in rs if r["episodes_to_success"] is not None]
-        rows.append(
-            {
-                "task": task,
-                "arm": arm,
-                "teacher": teacher,
-                "runs": len(rs),
-                "success_rate": sum(r["success"] for r in rs) / len(rs),
-                "episodes_to_success_mean": sum(ets) / len(ets) if ets else None,
-                "evaluation_success_rate": sum(r["evaluation_success_rate"] for r in rs) / len(rs),
-                "correction_time_s_mean": sum(r["correction_time_s"] for r in rs) / len(rs),
-                "points_kept_mean": sum(r["points_kept"] for r in rs) / len(rs),
-                "real_time_factor_train": _mean_rtf(rs, "train"),
-                "real_time_factor_eval": _mean_rtf(rs, "eval"),
-                "wall_s": sum(r["timings"]["total_s"] for r in rs),
-            }
-        )
-    return rows
-
-
-def _mean_rtf(rs: list[dict[str, Any]], phase: str) -> float:
-    sim = sum(r["timings"][f"{phase}_sim_s"] for r in rs)
-    wall = sum(r["timings"][f"{phase}_wall_s"] for r in rs)
-    return sim / wall if wall > 0 else 0.0
-
-
-def _print_table(rows: list[dict[str, Any]]) -> None:
-    head = (
-        f"{'task':<18} {'arm':<5} {'teacher':<8} {'runs':>4} {'success':>8} {'episodes':>8} "
-        f"{'eval':>6} {'corr s':>7} {'points':>7} {'RTF tr':>7} {'RTF ev':>7}"
-    )
-    print(head)
-    print("-" * len(head))
-    for r in rows:
-        ets = r["episodes_to_success_mean"]
-        print(
-            f"{r['task']:<18} {r['arm']:<5} {r['teacher']:<8} {r['runs']:>4} "
-            f"{r['success_rate']:>8.0%} {'-' if ets is None else f'{ets:.1f}':>8} "
-            f"{r['evaluation_success_rate']:>6.0%} {r['correction_time_s_mean']:>7.1f} "
-            f"{r['points_kept_mean']:>7.0f} {r['real_time_factor_train']:>6.1f}x "
-            f"{r['real_time_factor_eval']:>6.1f}x"
-        )
-
-
-def _cmd_suite(args: argparse.Namespace) -> int:
-    import concurrent.futures as cf
-    import multiprocessing as mp
-    from pathlib import Path
-
-    from envs.exceptions import ConfigError
-    from envs.outputs.results import versions, write_json_atomic
-    from envs.tasks.registry import all_names, get
-
-    tasks = list(all_names()) if args.tasks == "all" else [t for t in args.tasks.split(",") if t]
-    arms = [a for a in args.arms.split(",") if a]
-    teachers = [t for t in args.teachers.split(",") if t]
-    if args.seeds < 1:
-        raise ConfigError("--seeds must be >= 1")
-    if args.workers < 1:
-        raise ConfigError("--workers must be >= 1")
-    overrides = _overrides(args)
-    if args.episodes is not None:
-        overrides["max_episodes"] = args.episodes
-    fields = {t: set(get(t).config_class.__dataclass_fields__) for t in tasks}
-    unknown = sorted(set(overrides) - set().union(*fields.values()))
-    if unknown:
-        raise ConfigError(
-            f"unknown config key(s) {', '.join(unknown)} for every task; "
-            "`lmds-bench list --keys` prints the valid ones"
-        )
-    jobs = []
-    for task in tasks:
-        mine = {k: v for k, v in overrides.items() if k in fields[task]}
-        for arm in arms:
-            for teacher in teachers:
-                _check_job(task, arm, teacher, mine)
-                jobs.extend((task, arm, teacher, s, mine) for s in range(args.seeds))
-    hook = _make_hook(args.rerun)
-    workers = 1 if hook is not None else min(args.workers, len(jobs))
-    _eprint(f"suite: {len(jobs)} run(s) ({len(tasks)} task(s) x {len(arms)} arm(s) x "
-            f"{len(teachers)} teacher(s) x {args.seeds} seed(s)), {workers} worker(s)")  # fmt: skip
-    t0 = time.perf_counter()
-    results: list[dict[str, Any]] = []
-
-    def done(r: dict[str, Any]) -> None:
-        results.append(r)
-        _eprint(f"  [{len(results)}/{len(jobs)}] {time.perf_counter() - t0:6.1f} s  " +
-                _summary_line(r))  # fmt: skip
-
-    if workers == 1:
-        from envs.teaching.loop import run_task
-
-        for task, arm, teacher, seed, ov in jobs:
-            done(run_task(task, arm, seed, teacher, ov, hook=hook))
-    else:
-        ctx = mp.get_context("spawn")
-        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            for fut in cf.as_completed([pool.submit(_suite_job, j) for j in jobs]):
-                done(fut.result())
-    wall = time.perf_counter() - t0
-    results.sort(key=lambda r: (r["task"], r["arm"], r["teacher"], r["seed"]))
-    rows = summarise_suite(results)
-    print()
-    _print_table(rows)
-    print(f"wall time {wall:.1f} s for {len(jobs)} run(s) on {workers} worker(s)")
-    if args.out:
-        out = Path(args.out)
-        for r in results:
-            write_json_atomic(
-                out / f"{r['task']}_{r['arm']}_{r['teacher']}_seed{r['seed']}.json", r
-            )
-        _eprint(f"wrote {len(results)} file(s) into {out}")
-    if args.json:
-        doc = {"summary": rows, "results": results, "wall_s": wall, "workers": workers,
-               "versions": versions()}  # fmt: skip
-        write_json_atomic(args.json, doc)
-        _eprint(f"wrote {args.json}")
+    write_outputs(args.json, result, args.rerun)
     return 0
 
 
@@ -523,7 +282,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_lasa(sub)
     _add_list(sub)
     _add_run(sub)
-    _add_suite(sub)
+    add_suite(sub)
     _add_report(sub)
     return parser
 

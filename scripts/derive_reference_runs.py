@@ -58,7 +58,7 @@ def reference_record(result: dict[str, Any]) -> dict[str, Any]:
 
 def derive(task: str, arm: str, seed: int) -> tuple[dict[str, Any], float]:
     """Run one reference run; its record and its wall time [s]."""
-    from envs.learning import run_task
+    from envs.teaching.loop import run_task
 
     t0 = time.perf_counter()
     result = run_task(task, arm, seed, TEACHER)
@@ -94,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
             return 1
         print(f"all {len(runs)} runs equal {args.out}", file=sys.stderr)
         return 0
-    from envs.results import write_json_atomic
+    from envs.outputs.results import write_json_atomic
 
     write_json_atomic(args.out, doc)
     print(f"wrote {args.out}", file=sys.stderr)

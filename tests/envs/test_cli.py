@@ -157,9 +157,9 @@ class _RecordingHook:
 
 
 def test_rerun_flag_drives_the_hook_in_the_documented_order(tmp_path, monkeypatch):
-    fake = types.ModuleType("envs.rerun_log")
+    fake = types.ModuleType("envs.outputs.rerun")
     fake.RerunHook = _RecordingHook
-    monkeypatch.setitem(sys.modules, "envs.rerun_log", fake)
+    monkeypatch.setitem(sys.modules, "envs.outputs.rerun", fake)
     argv = ["run", "reach-obstacle-v1", *FAST, "--rerun", str(tmp_path / "x.rrd")]
     assert main(argv) == 0
     calls = _RecordingHook.calls
@@ -234,7 +234,7 @@ def test_report_of_a_missing_folder_is_a_clear_error(tmp_path, capsys):
     ],
 )
 def test_same_seed_gives_the_same_result_with_random_teachers(task, teacher, overrides):
-    from envs.learning import run_task
+    from envs.teaching.loop import run_task
 
     a, b = (run_task(task, "kuka", 7, teacher, dict(overrides)) for _ in range(2))
     assert _strip_timings(a) == _strip_timings(b)
@@ -244,8 +244,8 @@ def test_same_seed_gives_the_same_result_with_random_teachers(task, teacher, ove
 
 
 def test_hook_sees_the_planar_policy_of_lasa_arm():
-    from envs.hooks import NullHook
-    from envs.learning import run_task
+    from envs.teaching.hooks import NullHook
+    from envs.teaching.loop import run_task
 
     class Steps(NullHook):
         def __init__(self):

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from envs.learning import run_task
+from envs.teaching.loop import run_task
 
 THRESHOLDS = Path(__file__).with_name("regression_thresholds.json")
 

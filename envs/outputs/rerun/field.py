@@ -22,6 +22,7 @@ from envs.outputs.rerun.recording import (
 
 if TYPE_CHECKING:
     import rerun as rr
+
     from lmds.gpmds import GPMDS
 
 __all__ = ["FieldLogger", "boundary_lines", "circle", "edge", "trace_streamlines"]

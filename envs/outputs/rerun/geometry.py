@@ -17,7 +17,6 @@ from envs.outputs.rerun.recording import part, quat_xyzw
 
 if TYPE_CHECKING:
     import mujoco
-
     import rerun as rr
 
 __all__ = ["SceneGeometry", "geom_archetype", "log_task_geometry"]
@@ -28,7 +27,6 @@ def geom_archetype(
 ) -> Any | None:
     """The rerun archetype of one MuJoCo geom in its parent frame, or None (plane, mesh...)."""
     import mujoco
-
     import rerun as rr
 
     q = quat_xyzw(quat_wxyz)

@@ -32,8 +32,8 @@ from envs.outputs.rerun.series import StepBuffer, declare_series, flush_steps
 
 if TYPE_CHECKING:
     import mujoco
-
     import rerun as rr
+
     from envs.teaching.hooks import StepRecord
     from lmds.gpmds import GPMDS
 

@@ -24,6 +24,7 @@ from envs.outputs.rerun.recording import (
 
 if TYPE_CHECKING:
     import rerun as rr
+
     from lmds.lasa_benchmark import LasaSettings
 
 __all__ = ["log_lasa"]
@@ -97,6 +98,7 @@ def _log_lasa_shape(
     rec: rr.RecordingStream, name: str, run: Any, *, field_grid: int, streamlines: int
 ) -> None:
     import rerun as rr
+
     from lmds import lasa
 
     motion = lasa.load(name)

@@ -16,6 +16,7 @@ from envs.outputs.rerun.recording import LMDS_COLOR, TEACHER_COLOR, quat_xyzw
 
 if TYPE_CHECKING:
     import rerun as rr
+
     from envs.outputs.rerun.geometry import SceneGeometry
 
 __all__ = ["StepBuffer", "declare_series", "flush_steps"]

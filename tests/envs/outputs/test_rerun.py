@@ -1,4 +1,4 @@
-"""Rerun recordings (envs.rerun_log): a short scripted run and a 2-shape LASA log, read back
+"""Rerun recordings (envs.outputs.rerun): a short scripted run and a 2-shape LASA log, read back
 with rerun's own reader and checked with the rerun CLI."""
 
 from __future__ import annotations
@@ -16,10 +16,10 @@ import pytest
 rr = pytest.importorskip("rerun")
 from rerun.chunk import RrdReader  # noqa: E402
 
-from envs.hooks import NullHook  # noqa: E402
-from envs.rerun_log import RerunHook, log_lasa  # noqa: E402
+from envs.outputs.rerun import RerunHook, log_lasa  # noqa: E402
+from envs.teaching.hooks import NullHook  # noqa: E402
 
-_BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_rerun.py"
+_BENCH = Path(__file__).resolve().parents[3] / "benchmarks" / "bench_rerun.py"
 EPISODES, STEPS, EVERY = 3, 200, 7
 
 
@@ -271,7 +271,7 @@ def test_logged_arm_geometry_matches_mujoco(tmp_path, strict_rerun):
     """Body transform (logged) composed with the static capsule gives MuJoCo's capsule."""
     import mujoco
 
-    from envs.hooks import StepRecord
+    from envs.teaching.hooks import StepRecord
 
     bench = _bench()
     s = bench.make_setup()

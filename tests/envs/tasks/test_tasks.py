@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 import envs
-from envs.arms import ARMS
 from envs.exceptions import ConfigError, InvalidCommandError, UnknownNameError
-from envs.registry import get, make_task, register
+from envs.robot.arms import ARMS
 from envs.tasks.config import override
 from envs.tasks.paths import ReferencePath
 from envs.tasks.polish import PolishTracker
+from envs.tasks.registry import get, make_task, register
 
 NAMES = ("lasa-arm-v1", "polish-v1", "reach-obstacle-v1")
 
@@ -27,11 +27,11 @@ def test_registry_lists_the_versioned_tasks():
 
 
 def test_public_names_exist():
-    import envs.registry
     import envs.tasks
-    import envs.teacher
+    import envs.tasks.registry
+    import envs.teaching.teacher
 
-    for module in (envs, envs.tasks, envs.registry, envs.teacher):
+    for module in (envs, envs.tasks, envs.tasks.registry, envs.teaching.teacher):
         for name in module.__all__:
             assert getattr(module, name) is not None, f"{module.__name__}.{name}"
 

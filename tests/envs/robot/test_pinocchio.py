@@ -7,9 +7,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from envs.arms import ARMS, Pose, arm_spec, pinocchio_model, pinocchio_model_from_mjcf
 from envs.exceptions import ConfigError, UnknownNameError
-from envs.scene import SceneConfig, build_scene, compile_scene
+from envs.robot.arms import ARMS, Pose, arm_spec, pinocchio_model, pinocchio_model_from_mjcf
+from envs.robot.scene import SceneConfig, build_scene, compile_scene
 
 N_CONFIGS = 100
 TOL = 1e-9

@@ -6,8 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from envs.arms import ARMS, ASSETS_DIR, ArmSpec, arm_spec
 from envs.exceptions import ConfigError, UnknownNameError
+from envs.robot.arms import ARMS, ASSETS_DIR, ArmSpec, arm_spec
 
 DEG = np.pi / 180
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from envs.exceptions import UnknownNameError
-from envs.registry import make_task
 from envs.tasks.base import Intent
 from envs.tasks.paths import ReferencePath
-from envs.teacher import PROFILES, ScriptedTeacher
+from envs.tasks.registry import make_task
+from envs.teaching.teacher import PROFILES, ScriptedTeacher
 
 DT = 0.002
 

@@ -1,4 +1,4 @@
-"""The static report (envs.report) on real LASA results and synthetic task-run results."""
+"""The static report (envs.outputs.report) on real LASA results and synthetic task-run results."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from envs.cli import main as cli_main
-from envs.report import load_results, make_report
+from envs.outputs.report import load_results, make_report
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -135,7 +135,7 @@ def test_report_with_only_minimal_runs(tmp_path):
 
 
 def test_learning_curve_values(results_dir):
-    from envs.report import _curves, _error_of
+    from envs.outputs.report import _curves, _error_of
 
     found = load_results(results_dir)
     wam = [r for r in found.runs if r["task"] == "reach-obstacle"]

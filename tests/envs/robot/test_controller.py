@@ -1,4 +1,4 @@
-"""Tests of the Cartesian-velocity controller (envs.controller) on the real arms."""
+"""Tests of the Cartesian-velocity controller (envs.robot.controller) on the real arms."""
 
 from __future__ import annotations
 
@@ -7,17 +7,17 @@ import mujoco
 import numpy as np
 import pytest
 
-import envs.controller as controller_module
-from envs.arms import ARMS, arm_spec, pinocchio_model
-from envs.controller import (
+import envs.robot.ik as ik_module
+from envs.exceptions import ConfigError, InvalidCommandError, UnknownNameError
+from envs.robot.arms import ARMS, arm_spec, pinocchio_model
+from envs.robot.controller import (
     MODES,
     WORKSPACES,
     CartesianVelocityController,
     ControllerConfig,
     ControlStatus,
 )
-from envs.exceptions import ConfigError, InvalidCommandError, UnknownNameError
-from envs.scene import SceneConfig, build_scene, compile_scene
+from envs.robot.scene import SceneConfig, build_scene, compile_scene
 
 DT = 0.002
 
@@ -198,7 +198,7 @@ def test_box_backend_solves_the_same_problem_as_mink_solve_ik():
 
 def test_obstacle_broadphase_keeps_every_constraint():
     model, data, ctrl, _ = make("kuka")
-    limit = ctrl._collision_limit
+    limit = ctrl.ik.collision_limit
     spec = arm_spec("kuka")
     rng = np.random.default_rng(0)
     conf = mink.Configuration(model)
@@ -226,7 +226,7 @@ def test_solver_failure_holds_the_reference_and_is_reported(monkeypatch):
     def failing_solve(*args, **kwargs):
         return np.full(7, np.nan), np.nan, -1, {}
 
-    monkeypatch.setattr(controller_module.daqp, "solve", failing_solve)
+    monkeypatch.setattr(ik_module.daqp, "solve", failing_solve)
     status = ctrl.step(np.array([0.05, 0.0, 0.0]))
     assert status.solver_failed
     assert status.saturated

@@ -8,9 +8,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from envs.arms import ARMS, arm_spec
 from envs.exceptions import ConfigError, UnknownNameError
-from envs.scene import (
+from envs.robot.arms import ARMS, arm_spec
+from envs.robot.scene import (
     BoxSpec,
     SceneConfig,
     SurfaceSpec,

@@ -1,0 +1,1 @@
+"""The bodies of the ``lmds-bench`` subcommands (:mod:`envs.cli` builds the parser)."""

@@ -1,0 +1,120 @@
+"""Helpers shared by the ``lmds-bench`` subcommands: overrides, checks, hooks, output files."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+__all__ = [
+    "TASK_EPILOG",
+    "check_job",
+    "collect_overrides",
+    "eprint",
+    "make_hook",
+    "parse_sets",
+    "summary_line",
+    "write_outputs",
+]
+
+
+def parse_value(text: str) -> Any:
+    import json
+
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def parse_sets(items: Sequence[str]) -> dict[str, Any]:
+    from envs.exceptions import ConfigError
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"--set expects key=value, got {item!r}")
+        out[key.strip()] = parse_value(value.strip())
+    return out
+
+
+def eprint(*args: Any) -> None:
+    print(*args, file=sys.stderr, flush=True)
+
+
+TASK_EPILOG = (
+    "Overrides: --set KEY=VALUE (repeatable; VALUE is JSON: 0.02, true, [0.5, 0.1, 0.3], "
+    "or a bare string) and --config FILE.json (an object of key: value pairs; --set wins). "
+    "Keys are the task config's fields: `lmds-bench list --keys` prints them with defaults."
+)
+
+
+def collect_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    from envs.tasks.config import load_overrides
+
+    out: dict[str, Any] = {}
+    if getattr(args, "config", None):
+        out.update(load_overrides(args.config))
+    out.update(parse_sets(args.set))
+    return out
+
+
+def check_job(task: str, arm: str | None, teacher: str, overrides: dict[str, Any]) -> Any:
+    """Validate a run's inputs without simulating (raises EnvsError)."""
+    from envs.exceptions import UnknownNameError
+    from envs.tasks.registry import make_task
+    from envs.teaching.teacher import PROFILES
+
+    if teacher not in PROFILES:
+        raise UnknownNameError(
+            f"unknown teacher profile {teacher!r}; available: {', '.join(PROFILES)}"
+        )
+    return make_task(task, arm, overrides)
+
+
+def make_hook(path: str | None) -> Any:
+    if not path:
+        return None
+    try:
+        from envs.outputs.rerun import RerunHook
+    except ImportError as exc:  # the logger is optional
+        from envs.exceptions import ConfigError
+
+        raise ConfigError(f"--rerun needs envs.outputs.rerun.RerunHook: {exc}") from exc
+    return RerunHook(path)
+
+
+def summary_line(r: dict[str, Any]) -> str:
+    ets = r["episodes_to_success"]
+    t = r["timings"]
+    return (
+        f"{r['task']:<18} {r['arm']:<5} {r['teacher']:<8} seed {r['seed']:<3} "
+        f"success {'yes' if r['success'] else 'no ':<3} "
+        f"episodes {'-' if ets is None else ets!s:<2} "
+        f"eval {r['evaluation_success_rate']:.0%} "
+        f"corr {r['correction_time_s']:.1f} s points {r['points_kept']} "
+        f"RTF train {t['real_time_factor_train']:.1f}x eval {t['real_time_factor_eval']:.1f}x "
+        f"({t['total_s']:.1f} s)"
+    )
+
+
+def write_outputs(
+    json_path: str | None,
+    doc: dict[str, Any],
+    rerun_path: str | None = None,
+    record: Callable[[str], Any] | None = None,
+) -> None:
+    """The common tail of a command: write ``doc`` to ``json_path`` (atomically) when given,
+    then, when ``rerun_path`` is given, call ``record(rerun_path)`` (if the recording is not
+    already written by a hook) and mention the files on stderr."""
+    if json_path:
+        from envs.outputs.results import write_json_atomic
+
+        write_json_atomic(json_path, doc)
+        eprint(f"wrote {json_path}")
+    if rerun_path:
+        if record is not None:
+            record(rerun_path)
+        eprint(f"wrote {rerun_path}")
