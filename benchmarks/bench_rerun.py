@@ -31,8 +31,8 @@ import mujoco
 import numpy as np
 
 from envs.robot.controller import CartesianVelocityController
-from envs.teaching.hooks import NullHook, StepRecord
 from envs.robot.scene import BoxSpec, SceneConfig, TargetSpec, build_scene, compile_scene
+from envs.teaching.hooks import NullHook, StepRecord
 from lmds import GPMDS, LinearDS
 
 GOAL = (0.62, 0.12, 0.22)  # [m]

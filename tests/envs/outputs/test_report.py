@@ -135,7 +135,8 @@ def test_report_with_only_minimal_runs(tmp_path):
 
 
 def test_learning_curve_values(results_dir):
-    from envs.outputs.report import _curves, _error_of
+    from envs.outputs.report_data import _error_of
+    from envs.outputs.report_plots import _curves
 
     found = load_results(results_dir)
     wam = [r for r in found.runs if r["task"] == "reach-obstacle"]
