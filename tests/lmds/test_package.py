@@ -20,3 +20,29 @@ def test_lmds_never_imports_the_simulation_stack():
         "assert not bad, bad\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_one_version_everywhere():
+    from importlib.metadata import version
+
+    import envs
+
+    assert envs.__version__ == lmds.__version__ == version("lmds-bench")
+
+
+def test_written_files_get_the_umask_mode(tmp_path):
+    import os
+
+    from lmds._io import atomic_write_bytes
+
+    old = os.umask(0o022)
+    try:
+        p = atomic_write_bytes(tmp_path / "a.json", b"{}")
+        assert (p.stat().st_mode & 0o777) == 0o644
+        os.umask(0o077)
+        q = atomic_write_bytes(tmp_path / "b.json", b"{}")
+        assert (q.stat().st_mode & 0o777) == 0o600
+    finally:
+        os.umask(old)
+    assert p.read_bytes() == b"{}"
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["a.json", "b.json"]
