@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio
 
 from envs.exceptions import ConfigError, UnknownNameError
+from envs.robot.assets import assets_dir
 
 __all__ = [
     "ARMS",
@@ -32,7 +33,7 @@ __all__ = [
     "pinocchio_model_from_mjcf",
 ]
 
-ASSETS_DIR = Path(__file__).resolve().parents[2] / "assets"
+ASSETS_DIR = assets_dir()
 """Folder holding one sub-folder of MJCF files per arm."""
 
 ARMS = ("wam", "kuka")

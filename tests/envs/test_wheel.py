@@ -1,0 +1,81 @@
+"""A normal (non-editable) install runs a MuJoCo task from outside the checkout."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import venv
+import zipfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _build_wheel(out: Path) -> Path:
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(out), str(ROOT)],
+        check=True,
+    )
+    (wheel,) = out.glob("lmds_bench-*.whl")
+    return wheel
+
+
+@pytest.mark.slow
+def test_wheel_carries_the_models(tmp_path):
+    names = zipfile.ZipFile(_build_wheel(tmp_path)).namelist()
+    for arm in ("wam", "kuka"):
+        assert f"envs/_assets/{arm}/{arm}.xml" in names
+        assert f"envs/_assets/{arm}/scene.xml" in names
+
+
+@pytest.mark.slow
+def test_installed_wheel_runs_a_task_outside_the_checkout(tmp_path):
+    wheel = _build_wheel(tmp_path / "dist")
+    env_dir = tmp_path / "venv"
+    venv.create(env_dir, with_pip=True)
+    py = env_dir / "bin" / "python"
+    install = [str(py), "-m", "pip", "install", "-q"]
+    lock = ROOT / "requirements" / "lock.txt"
+    if lock.is_file():  # the locked versions, as the README's set-up installs them
+        subprocess.run([*install, "-r", str(lock)], check=True)
+    subprocess.run([*install, str(wheel)], check=True)
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    out = work / "x.json"
+    env = {**os.environ, "MUJOCO_GL": "disable"}
+    env.pop("PYTHONPATH", None)
+    subprocess.run(
+        [
+            str(env_dir / "bin" / "lmds-bench"),
+            "run",
+            "reach-obstacle-v1",
+            "--arm",
+            "wam",
+            "--seed",
+            "1",
+            "--episodes",
+            "1",
+            "--json",
+            str(out),
+        ],
+        check=True,
+        cwd=work,
+        env=env,
+    )
+    doc = json.loads(out.read_text())
+    assert doc["task"] == "reach-obstacle-v1" and doc["arm"] == "wam" and doc["seed"] == 1
+    assert len(doc["episodes"]) >= 1
+    # the installed package, not the checkout, was imported
+    where = subprocess.run(
+        [str(py), "-c", "import envs; print(envs.__file__)"],
+        check=True,
+        cwd=work,
+        env=env,
+        capture_output=True,
+        text=True,
+    ).stdout
+    assert str(env_dir) in where and str(ROOT) not in where
