@@ -38,7 +38,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from envs.registry import all_names, make_task
+from envs.tasks.registry import all_names, make_task
 
 __all__ = ["ENV_IDS", "LmdsBenchEnv", "env_id", "register_all"]
 
@@ -83,8 +83,8 @@ class LmdsBenchEnv(gymnasium.Env):
         teacher: str = "none",
         seed: int = 0,
     ) -> None:
-        from envs.tasks.base import TaskEnv
-        from envs.teacher import ScriptedTeacher
+        from envs.tasks.env import TaskEnv
+        from envs.teaching.teacher import ScriptedTeacher
 
         built = make_task(task, arm, config)
         self._env = TaskEnv(built, seed=seed)
