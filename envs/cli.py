@@ -7,8 +7,13 @@ Subcommands:
     suite   every task x arm x teacher over several seeds, in parallel, with a summary
     report  a markdown page with PNG plots from the JSON results in a folder
 
-Bad input (unknown task, arm or teacher, malformed overrides, unreachable geometry) is
-reported before anything runs, with exit status 2, and leaves no result files.
+Exit status, the same for every subcommand:
+    0    success
+    2    bad usage, bad config or bad input (unknown task, arm, teacher or shape, malformed
+         overrides, unreachable geometry, an output path that cannot be written): one line
+         ``lmds-bench CMD: error: ...``, found before anything runs, and no files written
+    1    a run failed while computing (one line ``lmds-bench CMD: run failed: ...``)
+    130  interrupted (Ctrl-C or SIGTERM): whatever finished is kept, nothing half-written
 """
 
 from __future__ import annotations
@@ -21,10 +26,13 @@ from typing import Any
 from envs.commands.common import (
     TASK_EPILOG,
     check_job,
+    check_output_paths,
     collect_overrides,
     eprint,
     make_hook,
+    non_negative_int,
     parse_sets,
+    positive_int,
     summary_line,
     write_outputs,
 )
@@ -66,13 +74,17 @@ def _add_lasa(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument(
-        "--workers", type=int, default=2, help="worker processes (default: 2, the machine's cores)"
+        "--workers",
+        type=positive_int,
+        default=2,
+        help="worker processes (default: 2, the machine's cores)",
     )
     p.add_argument("--rerun", metavar="PATH.rrd", help="write a rerun recording of the run")
     p.set_defaults(func=_cmd_lasa)
 
 
 def _cmd_lasa(args: argparse.Namespace) -> int:
+    from envs.exceptions import ConfigError, UnknownNameError
     from envs.outputs.results import versions
     from lmds import lasa
     from lmds.lasa_benchmark import (
@@ -83,15 +95,19 @@ def _cmd_lasa(args: argparse.Namespace) -> int:
         summarise,
     )
 
-    names = list(lasa.NAMES) if args.shapes == "all" else [s for s in args.shapes.split(",") if s]
+    if args.shapes == "all":
+        names = list(lasa.NAMES)
+    else:
+        names = [s.strip() for s in args.shapes.split(",") if s.strip()]
+        if not names:
+            raise ConfigError(
+                f"--shapes names no shape; give 'all' or some of: {', '.join(lasa.NAMES)}"
+            )
     for n in names:
         if n not in lasa.NAMES:
-            raise SystemExit(
-                f"lmds-bench lasa: unknown shape {n!r}; valid: {', '.join(lasa.NAMES)}"
-            )
+            raise UnknownNameError(f"unknown shape {n!r}; valid: {', '.join(lasa.NAMES)}")
     settings = LasaSettings().replace(**parse_sets(args.set))
-    if args.workers < 1:
-        raise SystemExit("lmds-bench lasa: --workers must be >= 1")
+    check_output_paths([("--json", args.json), ("--rerun", args.rerun)], [("--plots", args.plots)])
     eprint(f"LASA benchmark (lasa-rollouts-v4): {len(names)} shape(s), {args.workers} worker(s)")
     eprint(f"settings: {vars(settings)}")
     print(TABLE_HEADER, flush=True)
@@ -147,12 +163,17 @@ def _add_list(sub: argparse._SubParsersAction) -> None:
         description="List the registered tasks (versioned names), the arms each runs on "
         "(default first) and the teacher profiles.",
     )
-    p.add_argument("--keys", action="store_true", help="also print each task's config keys")
+    p.add_argument(
+        "--keys",
+        action="store_true",
+        help="also print each task's config keys: type, default (as JSON, the form --set "
+        "takes) and meaning with its unit",
+    )
     p.set_defaults(func=_cmd_list)
 
 
 def _cmd_list(args: argparse.Namespace) -> int:
-    from envs.tasks.config import config_to_dict
+    from envs.tasks.config import config_keys
     from envs.tasks.registry import all_names, get
     from envs.teaching.teacher import PROFILES
 
@@ -164,8 +185,8 @@ def _cmd_list(args: argparse.Namespace) -> int:
         summary = summary[:1].upper() + summary[1:]
         print(f"{name:<20} arms: {', '.join(arms):<10} {summary}")
         if args.keys:
-            for key, value in config_to_dict(cls.config_class()).items():
-                print(f"    {key} = {value}")
+            for key in config_keys(cls.config_class):
+                print(f"    {key}")
     print(f"teachers: {', '.join(PROFILES)}")
     return 0
 
@@ -187,9 +208,16 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("task", help="task name (see `lmds-bench list`)")
     p.add_argument("--arm", help="wam or kuka (default: the task's default arm)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the run's generator (default 0)")
     p.add_argument(
-        "--episodes", type=int, help="most training episodes (default: the config's max_episodes)"
+        "--seed",
+        type=non_negative_int,
+        default=0,
+        help="seed of the run's generator, an integer >= 0 (default 0)",
+    )
+    p.add_argument(
+        "--episodes",
+        type=positive_int,
+        help="most training episodes, >= 1 (default: the config's max_episodes)",
     )
     p.add_argument(
         "--teacher",
@@ -216,6 +244,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.episodes is not None:
         overrides["max_episodes"] = args.episodes
     task = check_job(args.task, args.arm, args.teacher, overrides)
+    check_output_paths([("--json", args.json), ("--rerun", args.rerun)])
     hook = make_hook(args.rerun)
     eprint(
         f"{task.name} on {task.arm}, teacher {args.teacher}, seed {args.seed}, "
@@ -261,6 +290,8 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
     if not Path(args.results_dir).is_dir():
         raise ConfigError(f"RESULTS_DIR {args.results_dir!r} is not a folder")
+    out = args.out or str(Path(args.results_dir) / "report")
+    check_output_paths(folders=[("--out", out)])
     from envs.outputs.report import make_report
 
     path = make_report(args.results_dir, args.out)
@@ -277,6 +308,8 @@ def build_parser() -> argparse.ArgumentParser:
             "Incremental motion learning with Locally Modulated Dynamical Systems (GP-MDS): "
             "the LASA benchmark and MuJoCo tasks on 7-DoF arms (list, run, suite, report)."
         ),
+        epilog=EXIT_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_lasa(sub)
@@ -287,18 +320,61 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``lmds-bench`` console script."""
-    from envs.exceptions import EnvsError
-    from lmds.exceptions import LMDSError
+EXIT_EPILOG = """exit status (every subcommand):
+  0    success
+  1    a run failed while computing (one line: lmds-bench CMD: run failed: ...)
+  2    bad usage, config or input, found before anything runs (one line:
+       lmds-bench CMD: error: ...); no files written
+  130  interrupted (Ctrl-C or SIGTERM); finished outputs kept, none half-written"""
 
+EXIT_OK = 0
+"""Exit status: success."""
+EXIT_FAILED = 1
+"""Exit status: a run failed while computing (the message says why)."""
+EXIT_USAGE = 2
+"""Exit status: bad usage, bad config or bad input; nothing was computed or written."""
+EXIT_INTERRUPTED = 130
+"""Exit status: interrupted (Ctrl-C or SIGTERM); finished outputs are kept, none half-written."""
+
+
+def _interrupt_on_sigterm() -> None:
+    """Turn SIGTERM into KeyboardInterrupt, so that it cleans up as Ctrl-C does."""
+    import signal
+    import threading
+
+    def handler(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, handler)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``lmds-bench`` console script.
+
+    Returns (and exits with) :data:`EXIT_OK` 0 on success, :data:`EXIT_USAGE` 2 on bad
+    usage, config or input (one line ``lmds-bench CMD: error: ...``, no traceback),
+    :data:`EXIT_FAILED` 1 when a run failed while computing, :data:`EXIT_INTERRUPTED`
+    130 when interrupted.
+    """
+    from envs.exceptions import ConfigError, EnvsError
+    from envs.exceptions import UnknownNameError as EnvsUnknownName
+    from lmds.exceptions import InvalidInputError, LMDSError, ModelFormatError
+    from lmds.exceptions import UnknownNameError as LmdsUnknownName
+
+    bad_input = (ConfigError, EnvsUnknownName, InvalidInputError, LmdsUnknownName, ModelFormatError)
     parser = build_parser()
     args = parser.parse_args(argv)
+    _interrupt_on_sigterm()
     try:
         return int(args.func(args))
+    except KeyboardInterrupt:
+        parser.exit(EXIT_INTERRUPTED, f"lmds-bench {args.command}: interrupted\n")
+    except bad_input as exc:
+        parser.exit(EXIT_USAGE, f"lmds-bench {args.command}: error: {exc}\n")
     except (EnvsError, LMDSError) as exc:
-        parser.exit(2, f"lmds-bench {args.command}: error: {exc}\n")
-    return 2
+        parser.exit(EXIT_FAILED, f"lmds-bench {args.command}: run failed: {exc}\n")
+    return EXIT_USAGE
 
 
 if __name__ == "__main__":

@@ -3,17 +3,22 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 __all__ = [
     "TASK_EPILOG",
     "check_job",
+    "check_output_paths",
     "collect_overrides",
     "eprint",
     "make_hook",
+    "non_negative_int",
     "parse_sets",
+    "positive_int",
     "summary_line",
     "write_outputs",
 ]
@@ -38,6 +43,82 @@ def parse_sets(items: Sequence[str]) -> dict[str, Any]:
             raise ConfigError(f"--set expects key=value, got {item!r}")
         out[key.strip()] = parse_value(value.strip())
     return out
+
+
+def non_negative_int(text: str) -> int:
+    """argparse type: an integer >= 0 (seeds)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (workers, episodes, seed counts)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
+    return value
+
+
+def _probe_folder(folder: Path, what: str) -> None:
+    """Raise ConfigError unless files can be created in ``folder`` or the folders to it."""
+    import tempfile
+
+    from envs.exceptions import ConfigError
+
+    existing = folder
+    while not existing.exists():
+        if existing.parent == existing:
+            break
+        existing = existing.parent
+    if not existing.is_dir():
+        raise ConfigError(f"{what}: {existing} is not a folder")
+    try:  # the only sure test (read-only mounts, /proc, permissions): make and remove a folder
+        probe = tempfile.mkdtemp(prefix=".lmds-bench-probe-", dir=existing)
+    except OSError as exc:
+        raise ConfigError(f"{what}: cannot write in {existing} ({exc.strerror})") from None
+    os.rmdir(probe)
+
+
+def check_output_paths(
+    files: Sequence[tuple[str, str | None]] = (), folders: Sequence[tuple[str, str | None]] = ()
+) -> None:
+    """Check, before any compute, that every output can be written.
+
+    Args:
+        files: ``(option, path)`` pairs of output files (``--json``, ``--rerun``); None
+            paths are skipped.
+        folders: ``(option, path)`` pairs of output folders (``--plots``, ``--out``).
+
+    Raises:
+        ConfigError: a path is not writable (read-only file system, no permission, a file
+            where a folder is needed or the reverse); the message names the option.
+    """
+    from envs.exceptions import ConfigError
+
+    for option, path in files:
+        if not path:
+            continue
+        p = Path(path)
+        if p.is_dir():
+            raise ConfigError(f"{option} {path}: is a folder, expected a file path")
+        if p.exists() and not os.access(p, os.W_OK):
+            raise ConfigError(f"{option} {path}: the file is not writable")
+        _probe_folder(p.parent, f"{option} {path}")
+    for option, path in folders:
+        if not path:
+            continue
+        p = Path(path)
+        if p.exists() and not p.is_dir():
+            raise ConfigError(f"{option} {path}: is a file, expected a folder")
+        _probe_folder(p, f"{option} {path}")
 
 
 def eprint(*args: Any) -> None:

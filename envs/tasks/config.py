@@ -10,7 +10,7 @@ from typing import Any, TypeVar
 
 from envs.exceptions import ConfigError
 
-__all__ = ["config_to_dict", "load_overrides", "override"]
+__all__ = ["config_keys", "config_to_dict", "load_overrides", "override"]
 
 C = TypeVar("C")
 
@@ -108,6 +108,85 @@ def override(config: C, overrides: dict[str, Any] | None) -> C:
 def config_to_dict(config: Any) -> dict[str, Any]:
     """The config as JSON-able values (tuples become lists)."""
     return json.loads(json.dumps(dataclasses.asdict(config)))
+
+
+def _type_name(default: Any) -> str:
+    """What ``--set`` accepts for a field, named from its default (as :func:`_coerce` checks)."""
+    if isinstance(default, bool):
+        return "bool"
+    if isinstance(default, (int, float, str)):
+        return type(default).__name__
+    if default is None:
+        return "3 numbers or null"
+    if isinstance(default, tuple):
+        if default and isinstance(default[0], tuple):
+            return f"list of {len(default[0])}-vectors"
+        if default and isinstance(default[0], str):
+            return "list of str"
+        if default and isinstance(default[0], int) and not isinstance(default[0], bool):
+            return "list of int"
+        return f"{len(default)} numbers"
+    return type(default).__name__
+
+
+def _attribute_docs(cls: type) -> dict[str, str]:
+    """Field -> description from the ``Attributes`` sections of ``cls`` and its bases."""
+    import inspect
+    import re
+
+    out: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        doc = inspect.cleandoc(klass.__dict__.get("__doc__") or "")
+        state = "before"  # -> "header" (the Attributes line, maybe wrapped) -> "body"
+        current: list[str] = []
+        pending: list[str] = []  # names on a wrapped "a, b," line
+        for line in doc.splitlines():
+            if state == "before":
+                if line.startswith("Attributes"):
+                    state = "header"
+                if state == "header" and line.rstrip().endswith(":"):
+                    state = "body"
+                continue
+            if state == "header":
+                if line.rstrip().endswith(":"):
+                    state = "body"
+                continue
+            names = re.match(r"^    ([\w, ]+?):\s(.*)$", line)
+            wrapped = re.match(r"^    ([\w, ]+),$", line)
+            if names:
+                current = pending + [n.strip() for n in names.group(1).split(",")]
+                pending = []
+                for n in current:
+                    out[n] = names.group(2).strip()
+            elif wrapped:
+                pending += [n.strip() for n in wrapped.group(1).split(",")]
+            elif line.startswith("        ") and current:
+                for n in current:
+                    out[n] += " " + line.strip()
+            else:
+                break
+    return {k: re.sub(r":\w+:`~?([^`]+)`", r"\1", v).replace("``", "") for k, v in out.items()}
+
+
+def config_keys(cls: type) -> list[str]:
+    """One line per field of a config class: ``key: type = default  meaning [unit]``.
+
+    The default is printed as JSON (the form ``--set key=VALUE`` takes: ``null``,
+    ``[0.5, 0.1, 0.3]``, ``"online"``); the meaning and unit come from the class's
+    ``Attributes`` docstring section (and its bases').
+    """
+    defaults = cls()
+    docs = _attribute_docs(cls)
+    lines = []
+    for f in dataclasses.fields(cls):
+        value = getattr(defaults, f.name)
+        shown = json.dumps(list(value) if isinstance(value, tuple) else value)
+        shown = shown.replace("], [", "],[") if len(shown) > 60 else shown
+        if len(shown) > 60:
+            shown = shown[:57] + "..."
+        text = docs.get(f.name, "")
+        lines.append(f"{f.name}: {_type_name(value)} = {shown}" + (f"  {text}" if text else ""))
+    return lines
 
 
 def load_overrides(path: str | os.PathLike[str]) -> dict[str, Any]:
