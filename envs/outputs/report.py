@@ -99,6 +99,14 @@ def _runs_section(runs: list[dict[str, Any]]) -> list[str]:
     metrics = _metrics_table(runs)
     if metrics:
         lines += ["", "Task metrics (numbers in each run's `metrics`):", "", *metrics]
+        lines += [
+            "`eval_*_mean` / `eval_*_max`: mean and largest over the held-out evaluation "
+            "episodes; `first_episode_success`: 1 when the first training episode ended in "
+            "success, with or without the teacher's help (not the number of episodes "
+            "needed: that is `episodes to success`); `train_interventions`, "
+            "`correction_pairs`: the teacher's corrections over all training episodes and "
+            "the (x, xdot) pairs they recorded.",
+        ]
     return lines
 
 
@@ -129,12 +137,18 @@ def _metrics_table(runs: list[dict[str, Any]]) -> list[str]:
         out += [
             f"`{task}`:",
             "",
-            "| arm | seed | " + " | ".join(keys) + " |",
-            "|---|---|" + "---|" * len(keys),
+            "| arm | teacher | seed | " + " | ".join(keys) + " |",
+            "|---|---|---|" + "---|" * len(keys),
         ]
-        for r, f in sorted(flat, key=lambda rf: (str(rf[0]["arm"]), str(rf[0].get("seed")))):
+        order = sorted(
+            flat,
+            key=lambda rf: (str(rf[0]["arm"]), str(rf[0].get("teacher")), _seed_key(rf[0])),
+        )
+        for r, f in order:
             cells = " | ".join(_fmt(f.get(k)) for k in keys)
-            out.append(f"| {r['arm']} | {_fmt(r.get('seed'))} | {cells} |")
+            out.append(
+                f"| {r['arm']} | {r.get('teacher', '?')} | {_fmt(r.get('seed'))} | {cells} |"
+            )
         out.append("")
     return out
 

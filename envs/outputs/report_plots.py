@@ -43,6 +43,14 @@ def _arm_colors(arms: Sequence[str]) -> dict[str, Any]:
     return {a: cycle[i % len(cycle)] for i, a in enumerate(arms)}
 
 
+_ARM_STYLES = (("o", "-"), ("s", "--"), ("^", ":"), ("D", "-."))
+"""(marker, line style) per arm, so that one arm's line never hides another's."""
+
+
+def _arm_styles(arms: Sequence[str]) -> dict[str, tuple[str, str]]:
+    return {a: _ARM_STYLES[i % len(_ARM_STYLES)] for i, a in enumerate(arms)}
+
+
 def _plot_success(runs: list[dict[str, Any]], path: Path) -> Path:
     plt = _pyplot()
     groups = _groups(runs)
@@ -90,14 +98,14 @@ def _plot_success(runs: list[dict[str, Any]], path: Path) -> Path:
 def _plot_episodes_to_success(runs: list[dict[str, Any]], path: Path) -> Path:
     plt = _pyplot()
     groups = _groups(runs)
-    labels = [f"{t}\n{a}" for t, a in groups]
+    labels = [f"{t}\n{a}" for t, a in groups]  # "task / teacher" over the arm
     arms = sorted({a for _, a in groups})
     colors = _arm_colors(arms)
     values = []
     for rs in groups.values():
         values.extend(v for v in (_num(r.get("episodes_to_success")) for r in rs) if v is not None)
     top = (max(values) if values else 1.0) + 1.0
-    fig, ax = plt.subplots(figsize=(max(5.0, 1.3 * len(groups) + 2), 3.8))
+    fig, ax = plt.subplots(figsize=(max(5.0, 1.0 * len(groups) + 2), 4.2))
     rng = np.random.default_rng(0)  # jitter only
     for i, ((_, arm), rs) in enumerate(groups.items()):
         ok = [v for v in (_num(r.get("episodes_to_success")) for r in rs) if v is not None]
@@ -116,7 +124,8 @@ def _plot_episodes_to_success(runs: list[dict[str, Any]], path: Path) -> Path:
                 zorder=3,
             )
     ax.axhline(top - 0.5, color="grey", lw=0.6, ls=":")
-    ax.set_xticks(range(len(labels)), labels, fontsize=8)
+    ax.set_xticks(range(len(labels)), labels, fontsize=8, rotation=30, ha="right")
+    ax.set_xlim(-0.6, len(labels) - 0.4)
     ax.set_ylim(0, top + 0.8)
     ticks = [t for t in ax.get_yticks() if 0 <= t < top - 0.5 and float(t).is_integer()]
     ax.set_yticks([*ticks, top], [f"{t:.0f}" for t in ticks] + ["never"])
@@ -149,61 +158,94 @@ def _curves(rs: list[dict[str, Any]], getter: Any) -> tuple[np.ndarray, np.ndarr
     return xs, np.array([np.mean(by_ep[x]) for x in xs])
 
 
+def _constant(values: Sequence[float]) -> bool:
+    return len(values) > 0 and max(values) - min(values) <= 1e-12 * max(1.0, abs(max(values)))
+
+
 def _plot_learning_curves(runs: list[dict[str, Any]], path: Path) -> Path | None:
+    """One column per task / teacher, one row per quantity (each with its unit).
+
+    A row whose curves are constant everywhere (e.g. no correction in any run) is left
+    out and named in the figure's note; a single constant panel says its value in text.
+    """
     plt = _pyplot()
 
     groups = _groups(runs)
     tasks = sorted({t for t, _ in groups})
     arms = sorted({a for _, a in groups})
     colors = _arm_colors(arms)
+    styles = _arm_styles(arms)
     all_getters = {
-        "tracking error (mean per episode)": _error_of,
-        "points kept (after the episode)": _points_of,
+        "tracking error, relative |v - v_cmd| / |v_cmd| (episode mean)": _error_of,
+        "points kept after the episode": _points_of,
         "teacher's correction time [s]": lambda ep: _num(ep.get("correction_time_s")),
     }
-    getters = {
-        label: g
-        for label, g in all_getters.items()
-        if any(_curves(rs, g) is not None for rs in groups.values())
-    }
+    curves: dict[tuple[str, str, str], tuple[np.ndarray, np.ndarray]] = {}
+    for label, g in all_getters.items():
+        for task in tasks:
+            for arm in arms:
+                c = _curves(groups.get((task, arm), []), g)
+                if c is not None:
+                    curves[label, task, arm] = c
+    getters, dropped = [], []
+    for label in all_getters:
+        ys = [float(y) for (lab, _, _), (_, yv) in curves.items() if lab == label for y in yv]
+        if not ys:
+            continue
+        if _constant(ys):
+            dropped.append(f"{label.split(' [')[0]}: {ys[0]:.3g} in every episode")
+        else:
+            getters.append(label)
     if not getters:
         return None
     rows = len(getters)
     fig, axes = plt.subplots(
         rows,
         len(tasks),
-        figsize=(4.2 * len(tasks) + 0.5, 3.1 * rows),
+        figsize=(4.4 * len(tasks) + 0.5, 3.0 * rows + 0.6),
         squeeze=False,
         sharex="col",
+        layout="constrained",
     )
-    drawn = False
     for c, task in enumerate(tasks):
-        for r_i, (label, getter) in enumerate(getters.items()):
+        for r_i, label in enumerate(getters):
             ax = axes[r_i, c]
-            for arm in arms:
-                curve = _curves(groups.get((task, arm), []), getter)
-                if curve is None:
-                    continue
-                drawn = True
-                ax.plot(*curve, "o-", color=colors[arm], label=arm, ms=3, lw=1.2)
-            ax.set_title(f"{task}: {label}" if r_i == 0 else label, fontsize=9)
+            here = {a: curves[label, task, a] for a in arms if (label, task, a) in curves}
+            ys = [float(y) for _, yv in here.values() for y in yv]
+            if ys and _constant(ys):  # say the value; a flat line tells nothing more
+                ax.text(0.5, 0.5, f"constant: {ys[0]:.3g}\n({', '.join(here)})",
+                        transform=ax.transAxes, ha="center", va="center", fontsize=9,
+                        color="0.3")  # fmt: skip
+                ax.set_yticks([])
+                here = {}
+            for k, (arm, curve) in enumerate(here.items()):
+                marker, ls = styles[arm]
+                x = curve[0] + (k - (len(here) - 1) / 2) * 0.06  # side by side, not on top
+                ax.plot(x, curve[1], marker=marker, ls=ls, color=colors[arm], label=arm, ms=4,
+                        lw=1.3, alpha=0.9)  # fmt: skip
+            if r_i == 0:
+                ax.set_title(task, fontsize=10, fontweight="bold")
+            if c == 0:
+                ax.set_ylabel(label.replace(", ", ",\n", 1), fontsize=8)
             ax.grid(alpha=0.3)
             if r_i == rows - 1:
                 ax.set_xlabel("training episode")
                 xs = [x for a in axes[:, c] for line in a.lines for x in line.get_xdata()]
+                xs = xs or [float(x) for (_, t, _), (xv, _) in curves.items() if t == task
+                            for x in xv]  # fmt: skip
                 if xs:
-                    lo, hi = int(min(xs)), int(max(xs))
+                    lo, hi = round(min(xs)), round(max(xs))
                     ax.set_xlim(lo - 0.5, hi + 0.5)
                     step = max(1, (hi - lo) // 10 + 1)
                     ax.set_xticks(range(lo, hi + 1, step))
             if r_i == 0 and _positive_data(ax):
                 ax.set_yscale("log")
-            if ax.lines:
+            if ax.lines and r_i == 0:
                 ax.legend(fontsize=7, title="arm", title_fontsize=7)
-    if not drawn:
-        plt.close(fig)
-        return None
-    fig.suptitle("learning curves (mean over seeds)", fontsize=10)
+    title = "learning curves (mean over seeds)"
+    if dropped:
+        title += "\nnot drawn, constant: " + "; ".join(dropped)
+    fig.suptitle(title, fontsize=10)
     return _save(fig, path)
 
 
