@@ -35,12 +35,26 @@ Per control step (``ControllerConfig.control_dt``, 2 ms by default):
    errors, saturation flags and the IK solve time.
 
 The controller works on any ``mujoco.MjModel`` holding the arm; names are passed in
-(prefixed ones, such as ``arm/joint1`` from ``dm_control.mjcf`` composition, work).
+(prefixed ones, such as ``arm/joint1`` from ``dm_control.mjcf`` composition, work) and
+resolved once (:mod:`envs.robot.binding`). The desired pose and the joint reference of
+steps 1 to 3 live in :mod:`envs.robot.reference`. Example:
+
+.. code-block:: python
+
+    ctrl = CartesianVelocityController(
+        model, data,
+        joint_names=[f"arm/joint{i}" for i in range(1, 8)],
+        actuator_names=[f"arm/actuator{i}" for i in range(1, 8)],
+        site_name="arm/attachment_site",
+        home_q=home,
+        obstacle_geoms=["table"],
+    )
+    ctrl.reset()
+    status = ctrl.step(np.array([0.1, 0.0, 0.0]))  # 10 cm/s along world x
 """
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -50,12 +64,14 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from envs.exceptions import ConfigError, InvalidCommandError, UnknownNameError
-from envs.robot._util import as_index, norm3
+from envs.exceptions import ConfigError, InvalidCommandError
+from envs.robot._util import norm3
 from envs.robot.actuation import JointActuation
+from envs.robot.binding import bind_arm, geom_ids, resolve_home, scene_arguments
 from envs.robot.controller_config import MODES, ControllerConfig, ControlStatus
 from envs.robot.ik import DifferentialIK
 from envs.robot.obstacle_limit import obstacle_limit
+from envs.robot.reference import JointReference, PoseReference
 from envs.robot.workspace import WORKSPACES, WorkspaceBox
 
 __all__ = [
@@ -66,8 +82,6 @@ __all__ = [
     "ControllerConfig",
     "WorkspaceBox",
 ]
-
-_IDENTITY_QUAT = np.array([1.0, 0.0, 0.0, 0.0])
 
 
 def _check_vector(value: npt.ArrayLike, name: str) -> np.ndarray:
@@ -82,6 +96,18 @@ def _check_vector(value: npt.ArrayLike, name: str) -> np.ndarray:
     return arr
 
 
+def _substeps(control_dt: float, timestep: float) -> int:
+    """Physics steps per control period; control_dt must be a multiple of the timestep."""
+    nsub = control_dt / timestep
+    n_substeps = round(nsub)
+    if n_substeps < 1 or abs(nsub - n_substeps) > 1e-6:
+        raise ConfigError(
+            f"control_dt {control_dt} s must be an integer multiple of the model "
+            f"timestep {timestep} s"
+        )
+    return n_substeps
+
+
 class CartesianVelocityController:
     """Turns end-effector velocity commands into joint commands (mink differential IK).
 
@@ -92,20 +118,7 @@ class CartesianVelocityController:
     step writes ``data.ctrl`` for the arm's actuators and advances the physics by
     ``config.control_dt``.
 
-    Example:
-
-    .. code-block:: python
-
-        ctrl = CartesianVelocityController(
-            model, data,
-            joint_names=[f"arm/joint{i}" for i in range(1, 8)],
-            actuator_names=[f"arm/actuator{i}" for i in range(1, 8)],
-            site_name="arm/attachment_site",
-            home_q=home,
-            obstacle_geoms=["table"],
-        )
-        ctrl.reset()
-        status = ctrl.step(np.array([0.1, 0.0, 0.0]))  # 10 cm/s along world x
+    See the module docstring for an example.
 
     Args:
         model: MuJoCo model holding the arm (and possibly a scene around it).
@@ -153,59 +166,25 @@ class CartesianVelocityController:
         self.config = cfg = config if config is not None else ControllerConfig()
         self.model = model
         self.data = data
-        n = len(joint_names)
-        if n == 0 or len(actuator_names) != n:
-            raise ConfigError(
-                f"need one actuator per joint; got {n} joints and {len(actuator_names)} actuators"
-            )
-        self.n_joints = n
-        self.joint_names = tuple(joint_names)
-        self.actuator_names = tuple(actuator_names)
+        arm = self._arm = bind_arm(model, joint_names, actuator_names, site_name)
+        self.n_joints = n = arm.n_joints
+        self.joint_names, self.actuator_names = arm.joint_names, arm.actuator_names
         self.site_name = site_name
+        # Hot-path indices: slices (views) when the addresses are contiguous.
+        self._qadr, self._qi, self._vi, self._site_id = arm.qadr, arm.qi, arm.vi, arm.site_id
 
-        self._jnt_ids = np.array(
-            [self._name2id(mujoco.mjtObj.mjOBJ_JOINT, j, "joint") for j in joint_names]
-        )
-        for j, jid in zip(joint_names, self._jnt_ids, strict=True):
-            if int(model.jnt_type[jid]) not in (
-                int(mujoco.mjtJoint.mjJNT_HINGE),
-                int(mujoco.mjtJoint.mjJNT_SLIDE),
-            ):
-                raise ConfigError(f"joint {j!r} must be a hinge or slide joint")
-        self._qadr = model.jnt_qposadr[self._jnt_ids].copy()
-        self._vadr = model.jnt_dofadr[self._jnt_ids].copy()
-        self._act_ids = np.array(
-            [self._name2id(mujoco.mjtObj.mjOBJ_ACTUATOR, a, "actuator") for a in actuator_names]
-        )
-        for a, aid, jid in zip(actuator_names, self._act_ids, self._jnt_ids, strict=True):
-            if int(model.actuator_trntype[aid]) != int(mujoco.mjtTrn.mjTRN_JOINT) or int(
-                model.actuator_trnid[aid, 0]
-            ) != int(jid):
-                raise ConfigError(f"actuator {a!r} must drive joint {model.joint(jid).name!r}")
-        self._site_id = self._name2id(mujoco.mjtObj.mjOBJ_SITE, site_name, "site")
-        # Index objects for the hot path: slices (views) when the ids are contiguous.
-        self._qi = as_index(self._qadr)
-        self._vi = as_index(self._vadr)
-        self._ai = as_index(self._act_ids)
-
-        nsub = cfg.control_dt / model.opt.timestep
-        self._n_substeps = round(nsub)
-        if self._n_substeps < 1 or abs(nsub - self._n_substeps) > 1e-6:
-            raise ConfigError(
-                f"control_dt {cfg.control_dt} s must be an integer multiple of the model "
-                f"timestep {model.opt.timestep} s"
-            )
+        self._n_substeps = _substeps(cfg.control_dt, model.opt.timestep)
         self._dt = cfg.control_dt
 
-        self.home_q = self._resolve_home(home_q)
+        self.home_q = resolve_home(model, arm, home_q)
 
         self._actuation = JointActuation(
             model,
             data,
             cfg,
-            actuator_ids=self._act_ids,
-            qadr=self._qadr,
-            vadr=self._vadr,
+            actuator_ids=arm.actuator_ids,
+            qadr=arm.qadr,
+            vadr=arm.vadr,
             home_q=self.home_q,
             pinocchio_model=pinocchio_model,
             torque_limits=torque_limits,
@@ -215,50 +194,29 @@ class CartesianVelocityController:
             self.torque_limits = self._actuation.torque_limits
 
         # ---- mink IK problem (created once; reused every step) ----
-        obstacles = [self._name2id(mujoco.mjtObj.mjOBJ_GEOM, g, "geom") for g in obstacle_geoms]
-        arm = (
-            None
-            if arm_geoms is None or not obstacles
-            else [self._name2id(mujoco.mjtObj.mjOBJ_GEOM, g, "geom") for g in arm_geoms]
-        )
+        obstacles = geom_ids(model, obstacle_geoms)
+        arm_ids = None if arm_geoms is None or not obstacles else geom_ids(model, arm_geoms)
         self.ik = DifferentialIK(
             model,
             cfg,
-            joint_names=joint_names,
-            joint_ids=self._jnt_ids,
-            qadr=self._qadr,
-            vadr=self._vadr,
+            joint_names=arm.joint_names,
+            joint_ids=arm.joint_ids,
+            qadr=arm.qadr,
+            vadr=arm.vadr,
             site_name=site_name,
             home_q=self.home_q,
             velocity_limits=velocity_limits,
-            collision_limit=obstacle_limit(model, cfg, self._jnt_ids, obstacles, arm),
+            collision_limit=obstacle_limit(model, cfg, arm.joint_ids, obstacles, arm_ids),
         )
         self.velocity_limits = self.ik.velocity_limits.copy()
-        self._cos_half_lead = math.cos(0.5 * cfg.max_lead_angle)
 
         # State (set by reset()).
-        self._p_ref = np.zeros(3)
-        self._quat_ref = np.array([1.0, 0.0, 0.0, 0.0])
-        self._p_cmd = np.zeros(3)
-        self._p_act = np.zeros(3)
-        self._quat_act = np.array([1.0, 0.0, 0.0, 0.0])
-        self._qd_ref = np.zeros(n)
-        self._qdd_ref = np.zeros(n)
-        self._q_ref_prev = np.zeros(n)
+        self._pose = PoseReference(cfg)
+        self._joints = JointReference(n)
         self._target = None
         self._zero3 = np.zeros(3)
-        self._tmp_quat = np.empty(4)
-        self._tmp_quat2 = np.empty(4)
-        self._tmp_quat3 = np.empty(4)
-        self._p_prev = np.zeros(3)
-        self._quat_prev = np.zeros(4)
         self._tmp_vec = np.empty(3)
-        self._tmp_vec2 = np.empty(3)
-        self._tmp_vec3 = np.empty(3)
-        self._tmp_joint = np.empty(n)
         self._reset_done = False
-
-    # ------------------------------------------------------------------ setup
 
     @classmethod
     def from_scene(
@@ -273,7 +231,8 @@ class CartesianVelocityController:
         """Build the controller for a scene composed by :func:`envs.robot.scene.build_scene`.
 
         Takes the prefixed names, the arm's home pose, velocity limits and pinocchio
-        model (placed at the scene's base pose) from the arm's spec.
+        model (placed at the scene's base pose) from the arm's spec
+        (:func:`envs.robot.binding.scene_arguments`).
 
         Args:
             model: The compiled scene.
@@ -286,56 +245,7 @@ class CartesianVelocityController:
         Returns:
             The controller (call :meth:`reset` before stepping).
         """
-        from envs.robot.arms import (  # (lazy: arms imports pinocchio models)
-            arm_spec,
-            pinocchio_model,
-        )
-
-        spec = arm_spec(names.arm)
-        if avoid is None:
-            avoid = tuple(names.table_geoms) + tuple(names.obstacle_geoms)
-        return cls(
-            model,
-            data,
-            joint_names=names.joints,
-            actuator_names=names.actuators,
-            site_name=names.site,
-            home_q=spec.home_q,
-            obstacle_geoms=avoid,
-            arm_geoms=names.arm_collision_geoms,
-            pinocchio_model=pinocchio_model(names.arm, base_pose=names.base_pose),
-            velocity_limits=spec.velocity_limits,
-            config=config,
-        )
-
-    def _name2id(self, obj: mujoco.mjtObj, name: str, kind: str) -> int:
-        idx = mujoco.mj_name2id(self.model, obj, name)
-        if idx < 0:
-            count = {
-                "joint": self.model.njnt,
-                "actuator": self.model.nu,
-                "site": self.model.nsite,
-                "geom": self.model.ngeom,
-                "keyframe": self.model.nkey,
-            }[kind]
-            names = [mujoco.mj_id2name(self.model, obj, i) or f"<{i}>" for i in range(count)]
-            shown = ", ".join(names[:30]) + (" ..." if len(names) > 30 else "")
-            raise UnknownNameError(f"unknown {kind} {name!r}; available: {shown}")
-        return idx
-
-    def _resolve_home(self, home_q: npt.ArrayLike | None) -> np.ndarray:
-        n = self.n_joints
-        if home_q is not None:
-            q = np.asarray(home_q, dtype=float)
-            if q.shape != (n,) or not np.all(np.isfinite(q)):
-                raise ConfigError(f"home_q must be finite with shape ({n},); got {q.shape}")
-            return q.copy()
-        prefix = self.joint_names[0][: -len("joint1")] if self.joint_names[0].endswith("1") else ""
-        for key in (f"{prefix}home", "home"):
-            kid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, key)
-            if kid >= 0:
-                return self.model.key_qpos[kid, self._qadr].copy()
-        return self.model.qpos0[self._qadr].copy()
+        return cls(model, data, **scene_arguments(names, avoid), config=config)
 
     @property
     def q_ref(self) -> np.ndarray:
@@ -345,17 +255,17 @@ class CartesianVelocityController:
     @property
     def qd_ref(self) -> np.ndarray:
         """The IK reference joint velocity of the last step, shape (7,), [rad/s]."""
-        return self._qd_ref.copy()
+        return self._joints.qd.copy()
 
     @property
     def reference_position(self) -> np.ndarray:
         """Desired end-effector position (integrated, lead-bounded), shape (3,), [m]."""
-        return self._p_ref.copy()
+        return self._pose.p_ref.copy()
 
     @property
     def reference_quaternion(self) -> np.ndarray:
         """Desired end-effector orientation as a unit quaternion (w, x, y, z)."""
-        return self._quat_ref.copy()
+        return self._pose.quat_ref.copy()
 
     @property
     def commanded_position(self) -> np.ndarray:
@@ -364,17 +274,17 @@ class CartesianVelocityController:
         Unlike :attr:`reference_position` it is never clamped: the distance to the
         actual end effector is the position drift against the integrated command.
         """
-        return self._p_cmd.copy()
+        return self._pose.p_cmd.copy()
 
     @property
     def ee_position(self) -> np.ndarray:
         """Actual end-effector position, shape (3,), [m]."""
-        return self._p_act.copy()
+        return self._pose.p_act.copy()
 
     @property
     def ee_quaternion(self) -> np.ndarray:
         """Actual end-effector orientation (w, x, y, z)."""
-        return self._quat_act.copy()
+        return self._pose.quat_act.copy()
 
     @property
     def joint_lower(self) -> np.ndarray:
@@ -402,17 +312,14 @@ class CartesianVelocityController:
         posture = data.qpos.copy()
         posture[self._qadr] = self.home_q
         self.ik.posture_task.set_target(posture)
-        self._read_actual()
-        self._p_ref[:] = self._p_act
-        self._p_cmd[:] = self._p_act
-        self._quat_ref[:] = self._quat_act
+        pose = self._pose
+        pose.read_actual(model, data, self._site_id)
+        pose.reset()
         self.ik.frame_task.set_target(
-            mink.SE3(wxyz_xyz=np.concatenate([self._quat_ref, self._p_ref]))
+            mink.SE3(wxyz_xyz=np.concatenate([pose.quat_ref, pose.p_ref]))
         )
         self._target = self.ik.frame_task.transform_target_to_world.wxyz_xyz
-        self._qd_ref[:] = 0.0
-        self._qdd_ref[:] = 0.0
-        self._q_ref_prev[:] = conf_q[self._qadr]
+        self._joints.reset(conf_q[self._qadr])
         self._actuation.reset(conf_q[self._qadr])
         self._reset_done = True
 
@@ -437,61 +344,39 @@ class CartesianVelocityController:
             RuntimeError: :meth:`reset` was not called first.
         """
         v = _check_vector(linear_velocity, "linear_velocity")
-        if angular_velocity is None:
-            w = self._zero3
-        else:
+        w = None
+        if angular_velocity is not None:
             w = _check_vector(angular_velocity, "angular_velocity")
         if not self._reset_done:
             raise RuntimeError("call reset() before step()")
         cfg, dt = self.config, self._dt
         sid = self._site_id
+        pose, joints = self._pose, self._joints
 
         # 1. Integrate the desired pose and bound its lead over the actual pose.
-        step_p = np.multiply(v, dt, out=self._tmp_vec2)
-        self._p_cmd += step_p
-        self._p_ref += step_p
-        if angular_velocity is not None:
-            dquat = self._tmp_quat
-            dquat[:] = _IDENTITY_QUAT
-            mujoco.mju_quatIntegrate(dquat, w, dt)
-            mujoco.mju_mulQuat(self._tmp_quat2, dquat, self._quat_ref)
-            mujoco.mju_normalize4(self._tmp_quat2)
-            self._quat_ref[:] = self._tmp_quat2
-        lead_clamped = self._clamp_lead()
+        lead_clamped = pose.advance(v, w, dt)
 
         # 2. Differential IK on the reference configuration.
         target = self._target
-        target[:4] = self._quat_ref
-        target[4:] = self._p_ref
+        target[:4] = pose.quat_ref
+        target[4:] = pose.p_ref
         t0 = time.perf_counter()
         dq, solver_failed, limit_active = self.ik.solve()
         ik_time = time.perf_counter() - t0
         conf = self.ik.conf
-        q_prev = self._q_ref_prev
-        q_prev[:] = conf.data.qpos[self._qi]
-        conf.integrate_inplace(dq, 1.0)
-        qd_ref = np.divide(dq[self._vi], dt, out=self._tmp_joint)
-        np.subtract(qd_ref, self._qd_ref, out=self._qdd_ref)
-        self._qdd_ref /= dt
-        self._qd_ref[:] = qd_ref
-        vec = self._tmp_vec2
-        ik_residual = norm3(np.subtract(conf.data.site_xpos[sid], self._p_ref, out=vec))
-        ik_angle = self._angle_to_ref(conf.data.site_xmat[sid])
+        joints.advance(conf, dq, self._qi, self._vi, dt)
+        vec = self._tmp_vec
+        ik_residual = norm3(np.subtract(conf.data.site_xpos[sid], pose.p_ref, out=vec))
+        ik_angle = pose.angle_to(conf.data.site_xmat[sid])
 
         # 3. Joint command and physics.
-        p_before, quat_before = self._p_prev, self._quat_prev
-        p_before[:] = self._p_act
-        quat_before[:] = self._quat_act
-        self._actuation.step(q_prev, self._qd_ref, self._qdd_ref)
+        pose.hold_actual()
+        self._actuation.step(joints.q_prev, joints.qd, joints.qdd)
 
         # 4. Measure.
-        self._read_actual()
-        achieved_v = self._p_act - p_before
-        achieved_v /= dt
-        achieved_w = np.empty(3)
-        self._rotation_vector(self._quat_act, quat_before, achieved_w)
-        achieved_w /= dt
-        orientation_error = self._angle_to_ref(self.data.site_xmat[sid])
+        pose.read_actual(self.model, self.data, sid)
+        achieved_v, achieved_w = pose.achieved_velocity(dt)
+        orientation_error = pose.angle_to(self.data.site_xmat[sid])
         saturated = (
             lead_clamped
             or solver_failed
@@ -499,12 +384,12 @@ class CartesianVelocityController:
             or ik_angle > cfg.saturation_angle_tolerance
         )
         velocity_error = norm3(np.subtract(achieved_v, v, out=vec))
-        position_error = norm3(np.subtract(self._p_ref, self._p_act, out=vec))
+        position_error = norm3(np.subtract(pose.p_ref, pose.p_act, out=vec))
         return ControlStatus(
             float(self.data.time),
             v.copy(),
             achieved_v,
-            w.copy(),
+            self._zero3.copy() if w is None else w.copy(),
             achieved_w,
             velocity_error,
             position_error,
@@ -516,49 +401,3 @@ class CartesianVelocityController:
             solver_failed,
             ik_time,
         )
-
-    # ------------------------------------------------------------------ internals
-
-    def _read_actual(self) -> None:
-        """Bring the simulation's kinematics up to date and read the site pose."""
-        mujoco.mj_kinematics(self.model, self.data)
-        self._p_act[:] = self.data.site_xpos[self._site_id]
-        mujoco.mju_mat2Quat(self._quat_act, self.data.site_xmat[self._site_id])
-
-    def _angle_to_ref(self, xmat: np.ndarray) -> float:
-        """Angle between the desired orientation and a rotation matrix, in [rad]."""
-        q = self._tmp_quat
-        mujoco.mju_mat2Quat(q, xmat)
-        dot = abs(float(q @ self._quat_ref))
-        return 2.0 * math.acos(dot) if dot < 1.0 else 0.0
-
-    def _rotation_vector(
-        self, quat_to: np.ndarray, quat_from: np.ndarray, out: np.ndarray
-    ) -> float:
-        """World-frame rotation vector r with exp(r) * R_from = R_to; returns |r|."""
-        inv = self._tmp_quat2
-        mujoco.mju_negQuat(inv, quat_from)
-        diff = self._tmp_quat3
-        mujoco.mju_mulQuat(diff, quat_to, inv)
-        mujoco.mju_quat2Vel(out, diff, 1.0)
-        return norm3(out)
-
-    def _clamp_lead(self) -> bool:
-        cfg = self.config
-        clamped = False
-        d = np.subtract(self._p_ref, self._p_act, out=self._tmp_vec3)
-        dist = norm3(d)
-        if dist > cfg.max_lead:
-            d *= cfg.max_lead / dist
-            np.add(self._p_act, d, out=self._p_ref)
-            clamped = True
-        dot = abs(float(self._quat_ref @ self._quat_act))
-        if dot < self._cos_half_lead:  # angle > max_lead_angle
-            r = self._tmp_vec
-            angle = self._rotation_vector(self._quat_ref, self._quat_act, r)
-            dquat = self._tmp_quat
-            mujoco.mju_axisAngle2Quat(dquat, r / angle, cfg.max_lead_angle)
-            mujoco.mju_mulQuat(self._quat_ref, dquat, self._quat_act)
-            mujoco.mju_normalize4(self._quat_ref)
-            clamped = True
-        return clamped

@@ -21,8 +21,8 @@ MAX_CLASS_LINES = 300
 # Older lmds modules above the limit, outside the envs restructuring (kept visible here).
 _LMDS_OVERSIZE = {"lmds/gpmds.py", "lmds/lasa.py"}
 # Not yet split far enough: capped at today's size so they can only shrink.
-_PENDING_FILES = {"envs/robot/controller.py": 565}
-_PENDING_CLASSES = {"CartesianVelocityController": 480, "RerunHook": 326}
+_PENDING_FILES: dict[str, int] = {}
+_PENDING_CLASSES = {"RerunHook": 326}
 
 LAYERS = ("envs.robot", "envs.tasks", "envs.teaching", "envs.outputs", "envs.commands")
 TOP = ("envs.cli",)
