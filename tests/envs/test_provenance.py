@@ -176,10 +176,12 @@ def test_the_lock_ships_in_the_wheel(tmp_path):
     pytest.importorskip("setuptools")
     src = tmp_path / "src"
     src.mkdir()
-    for name in ("pyproject.toml", "README.md"):
-        shutil.copy(ROOT / name, src / name)
-    for pkg in ("lmds", "envs"):
-        shutil.copytree(ROOT / pkg, src / pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    for name in ("pyproject.toml", "README.md", "setup.py"):
+        if (ROOT / name).is_file():
+            shutil.copy(ROOT / name, src / name)
+    for pkg in ("lmds", "envs", "assets"):
+        if (ROOT / pkg).is_dir():
+            shutil.copytree(ROOT / pkg, src / pkg, ignore=shutil.ignore_patterns("__pycache__"))
     build = subprocess.run(
         [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation",
          str(src), "-w", str(tmp_path / "dist")],

@@ -1,0 +1,201 @@
+"""Helpers shared by the ``lmds-bench`` subcommands: overrides, checks, hooks, output files."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+__all__ = [
+    "TASK_EPILOG",
+    "check_job",
+    "check_output_paths",
+    "collect_overrides",
+    "eprint",
+    "make_hook",
+    "non_negative_int",
+    "parse_sets",
+    "positive_int",
+    "summary_line",
+    "write_outputs",
+]
+
+
+def parse_value(text: str) -> Any:
+    import json
+
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def parse_sets(items: Sequence[str]) -> dict[str, Any]:
+    from envs.exceptions import ConfigError
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"--set expects key=value, got {item!r}")
+        out[key.strip()] = parse_value(value.strip())
+    return out
+
+
+def non_negative_int(text: str) -> int:
+    """argparse type: an integer >= 0 (seeds)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (workers, episodes, seed counts)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
+    return value
+
+
+def _probe_folder(folder: Path, what: str) -> None:
+    """Raise ConfigError unless files can be created in ``folder`` or the folders to it."""
+    import tempfile
+
+    from envs.exceptions import ConfigError
+
+    existing = folder
+    while not existing.exists():
+        if existing.parent == existing:
+            break
+        existing = existing.parent
+    if not existing.is_dir():
+        raise ConfigError(f"{what}: {existing} is not a folder")
+    try:  # the only sure test (read-only mounts, /proc, permissions): make and remove a folder
+        probe = tempfile.mkdtemp(prefix=".lmds-bench-probe-", dir=existing)
+    except OSError as exc:
+        raise ConfigError(f"{what}: cannot write in {existing} ({exc.strerror})") from None
+    os.rmdir(probe)
+
+
+def check_output_paths(
+    files: Sequence[tuple[str, str | None]] = (), folders: Sequence[tuple[str, str | None]] = ()
+) -> None:
+    """Check, before any compute, that every output can be written.
+
+    Args:
+        files: ``(option, path)`` pairs of output files (``--json``, ``--rerun``); None
+            paths are skipped.
+        folders: ``(option, path)`` pairs of output folders (``--plots``, ``--out``).
+
+    Raises:
+        ConfigError: a path is not writable (read-only file system, no permission, a file
+            where a folder is needed or the reverse); the message names the option.
+    """
+    from envs.exceptions import ConfigError
+
+    for option, path in files:
+        if not path:
+            continue
+        p = Path(path)
+        if p.is_dir():
+            raise ConfigError(f"{option} {path}: is a folder, expected a file path")
+        if p.exists() and not os.access(p, os.W_OK):
+            raise ConfigError(f"{option} {path}: the file is not writable")
+        _probe_folder(p.parent, f"{option} {path}")
+    for option, path in folders:
+        if not path:
+            continue
+        p = Path(path)
+        if p.exists() and not p.is_dir():
+            raise ConfigError(f"{option} {path}: is a file, expected a folder")
+        _probe_folder(p, f"{option} {path}")
+
+
+def eprint(*args: Any) -> None:
+    print(*args, file=sys.stderr, flush=True)
+
+
+TASK_EPILOG = (
+    "Overrides: --set KEY=VALUE (repeatable; VALUE is JSON: 0.02, true, [0.5, 0.1, 0.3], "
+    "or a bare string) and --config FILE.json (an object of key: value pairs; --set wins). "
+    "Keys are the task config's fields: `lmds-bench list --keys` prints them with defaults."
+)
+
+
+def collect_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    from envs.tasks.config import load_overrides
+
+    out: dict[str, Any] = {}
+    if getattr(args, "config", None):
+        out.update(load_overrides(args.config))
+    out.update(parse_sets(args.set))
+    return out
+
+
+def check_job(task: str, arm: str | None, teacher: str, overrides: dict[str, Any]) -> Any:
+    """Validate a run's inputs without simulating (raises EnvsError)."""
+    from envs.exceptions import UnknownNameError
+    from envs.tasks.registry import make_task
+    from envs.teaching.teacher import PROFILES
+
+    if teacher not in PROFILES:
+        raise UnknownNameError(
+            f"unknown teacher profile {teacher!r}; available: {', '.join(PROFILES)}"
+        )
+    return make_task(task, arm, overrides)
+
+
+def make_hook(path: str | None) -> Any:
+    if not path:
+        return None
+    try:
+        from envs.outputs.rerun import RerunHook
+    except ImportError as exc:  # the logger is optional
+        from envs.exceptions import ConfigError
+
+        raise ConfigError(f"--rerun needs envs.outputs.rerun.RerunHook: {exc}") from exc
+    return RerunHook(path)
+
+
+def summary_line(r: dict[str, Any]) -> str:
+    ets = r["episodes_to_success"]
+    t = r["timings"]
+    return (
+        f"{r['task']:<18} {r['arm']:<5} {r['teacher']:<8} seed {r['seed']:<3} "
+        f"success {'yes' if r['success'] else 'no ':<3} "
+        f"episodes {'-' if ets is None else ets!s:<2} "
+        f"eval {r['evaluation_success_rate']:.0%} "
+        f"corr {r['correction_time_s']:.1f} s points {r['points_kept']} "
+        f"RTF train {t['real_time_factor_train']:.1f}x eval {t['real_time_factor_eval']:.1f}x "
+        f"({t['total_s']:.1f} s)"
+    )
+
+
+def write_outputs(
+    json_path: str | None,
+    doc: dict[str, Any],
+    rerun_path: str | None = None,
+    record: Callable[[str], Any] | None = None,
+) -> None:
+    """The common tail of a command: write ``doc`` to ``json_path`` (atomically) when given,
+    then, when ``rerun_path`` is given, call ``record(rerun_path)`` (if the recording is not
+    already written by a hook) and mention the files on stderr."""
+    if json_path:
+        from envs.outputs.results import write_json_atomic
+
+        write_json_atomic(json_path, doc)
+        eprint(f"wrote {json_path}")
+    if rerun_path:
+        if record is not None:
+            record(rerun_path)
+        eprint(f"wrote {rerun_path}")
