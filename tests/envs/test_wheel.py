@@ -30,6 +30,7 @@ def test_wheel_carries_the_models(tmp_path):
     for arm in ("wam", "kuka"):
         assert f"envs/_assets/{arm}/{arm}.xml" in names
         assert f"envs/_assets/{arm}/scene.xml" in names
+    assert "envs/_lock/requirements.txt" in names
 
 
 @pytest.mark.slow
@@ -39,9 +40,8 @@ def test_installed_wheel_runs_a_task_outside_the_checkout(tmp_path):
     venv.create(env_dir, with_pip=True)
     py = env_dir / "bin" / "python"
     install = [str(py), "-m", "pip", "install", "-q"]
-    lock = ROOT / "requirements" / "lock.txt"
-    if lock.is_file():  # the locked versions, as the README's set-up installs them
-        subprocess.run([*install, "-r", str(lock)], check=True)
+    lock = ROOT / "envs" / "_lock" / "requirements.txt"
+    subprocess.run([*install, "-r", str(lock)], check=True)  # as the README's set-up does
     subprocess.run([*install, str(wheel)], check=True)
     work = tmp_path / "elsewhere"
     work.mkdir()
