@@ -218,6 +218,17 @@ class PlanarPolicy:
         theta, kappa = self.model.parameters(p)
         return ModulationParameters(float(theta[0]) * self.normal, float(kappa))
 
+    def parameters_batch(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The modulation at points (N, 3) [m]: theta (N, 3) as axis-angle vectors about the
+        plane normal [rad], and kappa (N,)."""
+        theta, kappa = self.model.parameters_batch(self.to_plane(np.atleast_2d(X)))
+        return np.outer(np.asarray(theta).reshape(-1), self.normal), np.asarray(kappa)
+
+    @property
+    def targets(self) -> np.ndarray:
+        """GP targets of the planar model, (N, 2): theta [rad] and kappa per input."""
+        return np.asarray(self.model.targets)
+
     def add_demonstration(self, X: np.ndarray, Xdot: np.ndarray) -> int:
         """Add world pairs (N, 3) [m], (N, 3) [m/s], projected into the plane."""
         P = self.to_plane(X)
