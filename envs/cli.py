@@ -206,6 +206,13 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--config", metavar="FILE.json", help="overrides from a JSON file")
     p.add_argument("--json", metavar="PATH", help="write the result as JSON (atomically)")
     p.add_argument("--rerun", metavar="PATH.rrd", help="write a rerun recording of the run")
+    p.add_argument(
+        "--rerun-slice",
+        choices=("auto", "x", "y", "z"),
+        default="auto",
+        help="axis normal to the recorded field slice (default auto: the plane the GP "
+        "points lie in, e.g. the pattern plane in polish)",
+    )
     p.set_defaults(func=_cmd_run)
 
 
@@ -216,7 +223,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.episodes is not None:
         overrides["max_episodes"] = args.episodes
     task = check_job(args.task, args.arm, args.teacher, overrides)
-    hook = make_hook(args.rerun)
+    hook = make_hook(args.rerun, slice_axis=args.rerun_slice)
     eprint(
         f"{task.name} on {task.arm}, teacher {args.teacher}, seed {args.seed}, "
         f"up to {task.config.max_episodes} training episode(s)"

@@ -74,16 +74,23 @@ def check_job(task: str, arm: str | None, teacher: str, overrides: dict[str, Any
     return make_task(task, arm, overrides)
 
 
-def make_hook(path: str | None) -> Any:
+def make_hook(path: str | None, slice_axis: str = "auto") -> Any:
+    """A RerunHook writing ``path`` (None without a path); ``slice_axis`` is ``auto``,
+    ``x``, ``y`` or ``z`` (the axis normal to the field slice)."""
     if not path:
         return None
+    axes = {"auto": None, "x": 0, "y": 1, "z": 2}
+    if slice_axis not in axes:
+        from envs.exceptions import ConfigError
+
+        raise ConfigError(f"slice axis must be one of auto, x, y, z; got {slice_axis!r}")
     try:
         from envs.outputs.rerun import RerunHook
     except ImportError as exc:  # the logger is optional
         from envs.exceptions import ConfigError
 
         raise ConfigError(f"--rerun needs envs.outputs.rerun.RerunHook: {exc}") from exc
-    return RerunHook(path)
+    return RerunHook(path, slice_axis=axes[slice_axis])
 
 
 def summary_line(r: dict[str, Any]) -> str:

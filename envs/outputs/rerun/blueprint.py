@@ -1,87 +1,277 @@
-"""The default layouts (rerun blueprints) of the task and the LASA recordings."""
+"""The default layouts (rerun blueprints) of the task and the LASA recordings.
+
+Both open with the side panels collapsed (blueprint, selection) and the time panel
+folded to its one-line bar, so the views get the window. The spatial views draw on a
+fixed dark background (:data:`~envs.outputs.rerun.recording.BACKGROUND`), so that the
+colours read the same on the viewer's light and dark themes; a text panel states them.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
-from envs.outputs.rerun.recording import part
+import numpy as np
+
+from envs.outputs.rerun.recording import BACKGROUND, GRID_COLOR, part
 
 if TYPE_CHECKING:
     from envs.outputs.rerun.geometry import SceneGeometry
 
-__all__ = ["lasa_blueprint", "task_blueprint"]
+__all__ = ["EPISODE_GROUPS", "PLOT_GROUPS", "camera", "lasa_blueprint", "task_blueprint"]
+
+PLOT_GROUPS = (
+    ("speed [m/s]", ["plots/speed/**"]),
+    ("velocity [m/s]", ["plots/velocity/**"]),
+    ("tracking error [-]", ["plots/tracking_error"]),
+    ("kappa [-]", ["plots/modulation/kappa"]),
+    ("rotation angle [rad]", ["plots/modulation/rotation_angle"]),
+    ("teacher [0/1]", ["plots/teacher_active"]),
+)
+"""Tabs of the per-step time series: (title with the unit, entity filters)."""
+
+EPISODE_GROUPS = (
+    ("per episode: 0-1", "fraction"),
+    ("count", "count"),
+    ("time [s]", "seconds"),
+    ("distance [m]", "metres"),
+    ("tracking error [-]", "ratio"),
+    ("control steps", "steps"),
+    ("other", "other"),
+)
+"""Tabs of the per-episode numbers: (title with the unit, ``episodes/<group>``)."""
 
 
-def task_blueprint(geometry: SceneGeometry) -> Any:
-    """The default layout of a task recording: three 3-D views, the plots, the logs."""
+def camera(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eye position and look target [m] framing the task region ``[lo, hi]`` from the
+    front-right and above (the arm, at the world origin, stays behind it in view)."""
+    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    centre = 0.5 * (lo + hi)
+    diag = float(np.linalg.norm(hi - lo))
+    direction = np.array([1.0, -0.55, 0.85])
+    direction /= np.linalg.norm(direction)
+    return centre + 1.25 * max(diag, 0.05) * direction, centre
+
+
+def _full_range(timeline: str) -> Any:
+    import rerun.blueprint as rrb
+
+    inf = rrb.TimeRangeBoundary.infinite()
+    return rrb.VisibleTimeRange(timeline, start=inf, end=inf)
+
+
+def _panels(timeline: str | None) -> list[Any]:
+    import rerun.blueprint as rrb
+
+    out = [rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed")]
+    if timeline is None:
+        out.append(rrb.TimePanel(state="hidden"))
+    else:
+        out.append(rrb.TimePanel(state="collapsed", timeline=timeline))
+    return out
+
+
+def task_blueprint(
+    geometry: SceneGeometry,
+    region: tuple[np.ndarray, np.ndarray] | None = None,
+    floor_z: float | None = None,
+) -> Any:
+    """The default layout of a task recording.
+
+    Left: three 3-D tabs framed on ``region`` (lo (3,), hi (3,)) [m] (GP points by kappa,
+    by rotation angle, collision geometry with the locality spheres) and the colour key
+    (``run/legend``). Right: the run summary (``run/summary``, info and result as
+    markdown), the per-step time series (one unit per tab), the per-episode numbers (one
+    unit per tab) and the text log. The ground grid lies at ``floor_z`` [m] (the floor
+    under the table), not at the table top.
+    """
+    import rerun as rr
     import rerun.blueprint as rrb
 
     hide_collision = [f"- {p}" for p in geometry.collision_paths]
     hide_visual = [f"- {p}" for p in geometry.visual_paths]
-    scene = ["+ world/**", *hide_collision, "- world/field/locality/spheres"]
+    scene = [
+        "+ world/**",
+        *hide_collision,
+        "- world/field/locality/spheres",
+        "- world/interventions/**",
+        "- world/task/region",
+    ]
+    grid = rrb.LineGrid3D(
+        visible=True,
+        spacing=0.25,
+        plane=rr.components.Plane3D.XY.with_distance(0.0 if floor_z is None else floor_z),
+        color=GRID_COLOR,
+    )
+    eye = None
+    if region is not None:
+        position, target = camera(*region)
+        eye = rrb.EyeControls3D(position=position, look_target=target, eye_up=[0.0, 0.0, 1.0])
+
+    def view3d(name: str, contents: list[str]) -> Any:
+        return rrb.Spatial3DView(
+            name=name,
+            origin="world",
+            contents=contents,
+            background=BACKGROUND,
+            line_grid=grid,
+            eye_controls=eye,
+        )
+
+    whole = _full_range("sim_time")
+    plots = [
+        rrb.TimeSeriesView(
+            name=name,
+            origin="/",
+            contents=contents,
+            time_ranges=whole,
+            plot_legend=rrb.PlotLegend("LeftTop"),
+        )
+        for name, contents in PLOT_GROUPS
+    ]
+    episodes = [
+        rrb.TimeSeriesView(
+            name=name,
+            origin="/",
+            contents=[f"episodes/{group}/**"] + (["plots/points_kept"] if group == "count" else []),
+            time_ranges=whole,
+            plot_legend=rrb.PlotLegend("LeftTop"),
+        )
+        for name, group in EPISODE_GROUPS
+    ]
+    log_columns = rrb.TextLogColumns(
+        timeline_columns=[rrb.components.TimelineColumn("sim_time")],
+        text_log_columns=[rrb.components.TextLogColumn("Body")],
+    )
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Tabs(
-                rrb.Spatial3DView(
-                    name="scene, GP points by kappa",
-                    origin="world",
-                    contents=[*scene, "- world/field/gp_points/rotation"],
+            rrb.Vertical(
+                rrb.Tabs(
+                    view3d(
+                        "task: GP points by kappa", [*scene, "- world/field/gp_points/rotation"]
+                    ),
+                    view3d(
+                        "task: GP points by rotation angle",
+                        [*scene, "- world/field/gp_points/kappa"],
+                    ),
+                    view3d(
+                        "collision geometry, locality spheres",
+                        ["+ world/**", *hide_visual, "- world/field/gp_points/rotation"],
+                    ),
                 ),
-                rrb.Spatial3DView(
-                    name="scene, GP points by rotation angle",
-                    origin="world",
-                    contents=[*scene, "- world/field/gp_points/kappa"],
-                ),
-                rrb.Spatial3DView(
-                    name="collision geometry, locality spheres",
-                    origin="world",
-                    contents=["+ world/**", *hide_visual, "- world/field/gp_points/rotation"],
-                ),
+                rrb.TextDocumentView(name="colour key", origin="run/legend"),
+                row_shares=[3, 1],
             ),
             rrb.Vertical(
                 rrb.Tabs(
-                    rrb.TimeSeriesView(name="speed [m/s]", origin="plots/speed"),
-                    rrb.TimeSeriesView(name="velocity [m/s]", origin="plots/velocity"),
-                    rrb.TimeSeriesView(name="tracking error", origin="plots/tracking_error"),
-                    rrb.TimeSeriesView(name="kappa, angle [rad]", origin="plots/modulation"),
-                    rrb.TimeSeriesView(name="teacher", origin="plots/teacher_active"),
-                    rrb.TimeSeriesView(name="points kept", origin="plots/points_kept"),
+                    rrb.TextDocumentView(name="summary", origin="run/summary"),
+                    rrb.TextDocumentView(name="run info (JSON)", origin="run/info"),
+                    rrb.TextDocumentView(name="result (JSON)", origin="run/result"),
                 ),
-                rrb.TimeSeriesView(name="per episode", origin="episodes"),
-                rrb.TextLogView(name="log", origin="log"),
-                row_shares=[3, 2, 2],
+                rrb.Tabs(*plots),
+                rrb.Tabs(*episodes),
+                rrb.TextLogView(name="log", origin="log", columns=log_columns),
+                row_shares=[3, 3, 3, 2],
             ),
             column_shares=[3, 2],
         ),
-        rrb.TimePanel(timeline="sim_time"),
+        *_panels("sim_time"),
     )
 
 
-def lasa_blueprint(names: Sequence[str]) -> Any:
-    """The layout of a LASA recording: one 2-D view per shape, the success bars, the table."""
+def lasa_blueprint(
+    names: Sequence[str], bounds: dict[str, tuple[np.ndarray, np.ndarray]] | None = None
+) -> Any:
+    """The layout of a LASA recording.
+
+    One 2-D view per shape (framed on ``bounds[name]`` = (lo (2,), hi (2,)) in normalised
+    units, the demos and starts with a margin), with two tabs: the field and the GP
+    points with the demos (rollouts hidden), and the GP-MDS rollouts over the demos.
+    On the right: the success bars (GP-MDS and linear side by side per shape), the
+    colour key and the table of scores.
+    """
     import rerun.blueprint as rrb
 
-    views = [
-        rrb.Spatial2DView(
-            name=n,
+    def view(n: str, name: str, contents: list[str]) -> Any:
+        vb = None
+        if bounds and n in bounds:
+            lo, hi = bounds[n]
+            # the shapes' groups are drawn with y flipped (y up), so the bounds flip too
+            vb = rrb.VisualBounds2D(
+                x_range=[float(lo[0]), float(hi[0])], y_range=[float(-hi[1]), float(-lo[1])]
+            )
+        return rrb.Spatial2DView(
+            name=name,
             origin=f"lasa/{part(n)}",
-            contents=[
-                "+ $origin/**",
-                "- $origin/gp_points/rotation",
-                "- $origin/rollouts/linear",
-            ],
+            contents=contents,
+            background=BACKGROUND,
+            visual_bounds=vb,
+        )
+
+    views = [
+        rrb.Tabs(
+            view(
+                n,
+                f"{n}: field, GP points",
+                [
+                    "+ $origin/**",
+                    "- $origin/gp_points/rotation",
+                    "- $origin/rollouts/**",
+                    "- $origin/starts/**",
+                ],
+            ),
+            view(
+                n,
+                f"{n}: GP-MDS rollouts",
+                [
+                    "+ $origin/**",
+                    "- $origin/gp_points/**",
+                    "- $origin/field/arrows",
+                    "- $origin/field/streamlines",
+                    "- $origin/rollouts/linear",
+                ],
+            ),
+            view(
+                n,
+                f"{n}: linear DS rollouts",
+                [
+                    "+ $origin/demos/**",
+                    "+ $origin/rollouts/linear",
+                    "+ $origin/starts/**",
+                    "+ $origin/attractor",
+                ],
+            ),
+            view(
+                n,
+                f"{n}: GP points by rotation angle",
+                [
+                    "+ $origin/**",
+                    "- $origin/rollouts/**",
+                    "- $origin/gp_points/kappa",
+                    "- $origin/field/arrows",
+                ],
+            ),
         )
         for n in names
+    ]
+    bars = [
+        rrb.BarChartView(
+            name=f"success rate, {group} starts",
+            origin=f"summary/success_{group}",
+            plot_legend=rrb.PlotLegend("RightBottom"),
+        )
+        for group in ("all", "ood")
     ]
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Grid(*views) if len(views) > 1 else views[0],
             rrb.Vertical(
-                rrb.BarChartView(name="success (all starts)", origin="summary/success_all"),
-                rrb.BarChartView(name="success (OOD starts)", origin="summary/success_ood"),
+                *bars,
+                rrb.TextDocumentView(name="colour key", origin="summary/legend"),
                 rrb.TextDocumentView(name="table", origin="summary/table"),
+                row_shares=[2, 2, 2, 3],
             ),
             column_shares=[3, 1],
-        )
+        ),
+        *_panels(None),
     )

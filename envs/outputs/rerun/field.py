@@ -13,10 +13,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from envs.outputs.rerun.recording import (
+    ATTRACTOR_COLOR,
     GREY,
+    IDENTITY_ARROW,
     LOCALITY_COLOR,
+    STREAMLINE_COLOR,
     angle_colors,
+    angle_range,
     kappa_colors,
+    kappa_range,
     rotation_angle,
 )
 
@@ -25,7 +30,28 @@ if TYPE_CHECKING:
 
     from lmds.gpmds import GPMDS
 
-__all__ = ["FieldLogger", "boundary_lines", "circle", "edge", "trace_streamlines"]
+__all__ = [
+    "FieldLogger",
+    "boundary_lines",
+    "circle",
+    "edge",
+    "pick_slice_axis",
+    "trace_streamlines",
+]
+
+AXES = "xyz"
+
+
+def pick_slice_axis(X: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> int:
+    """The axis normal to the plane the motion lives in: the axis along which the GP
+    inputs ``X`` (N, 3) spread least (at least 3 inputs), else the region's thinnest axis
+    (``lo``, ``hi`` (3,); z first on ties)."""
+    X = np.asarray(X, dtype=float)
+    if X.ndim == 2 and len(X) >= 3:
+        spread = X.max(axis=0) - X.min(axis=0)
+        return int(2 - np.argmin(spread[::-1]))
+    ext = np.asarray(hi, dtype=float) - np.asarray(lo, dtype=float)
+    return int(2 - np.argmin(ext[::-1]))
 
 
 def trace_streamlines(
@@ -101,9 +127,10 @@ class FieldLogger:
         field_grid: arrows per side of the square grid on the slice (>= 2).
         streamlines: number of streamlines (>= 0).
         max_spheres: at most this many locality spheres (evenly sub-sampled inputs).
-        slice_axis: axis (0, 1, 2) normal to the slice; None picks the thinnest axis of
-            the region (z on ties). The slice passes through the median training input
-            along that axis (clipped into the region), else its centre.
+        slice_axis: axis (0, 1, 2) normal to the slice; None picks it with
+            :func:`pick_slice_axis` (the plane the GP inputs lie in, else the region's
+            thinnest axis). The slice passes through the median training input along that
+            axis (clipped into the region), else the region's centre.
     """
 
     def __init__(
@@ -116,20 +143,25 @@ class FieldLogger:
 
     def log(
         self, rec: rr.RecordingStream, model: GPMDS, region: tuple[np.ndarray, np.ndarray]
-    ) -> None:
-        """Log the field of a 3-D ``model`` on a slice through ``region`` (lo (3,), hi (3,)) [m]."""
+    ) -> dict[str, Any]:
+        """Log the field of a 3-D ``model`` on a slice through ``region`` (lo (3,), hi (3,)) [m].
+
+        Returns what a legend states: ``slice`` (e.g. ``"z = 0.200 m"``), ``kappa_range``
+        and ``angle_range`` [rad] (the colour ranges, fitted to this update's data),
+        ``kappa_span`` and ``angle_max`` (the data's extremes) and ``n_points``.
+        """
         import rerun as rr
 
         lo = np.asarray(region[0], dtype=float).reshape(3)
         hi = np.asarray(region[1], dtype=float).reshape(3)
         lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
         ext = hi - lo
+        X = np.asarray(model.X)
         if self.slice_axis is None:
-            axis = int(2 - np.argmin(ext[::-1]))  # thinnest axis, z first on ties
+            axis = pick_slice_axis(X, lo, hi)
         else:
             axis = self.slice_axis
         a, b = [i for i in range(3) if i != axis]
-        X = np.asarray(model.X)
         level = float(np.median(X[:, axis])) if len(X) else 0.5 * (lo[axis] + hi[axis])
         level = float(np.clip(level, lo[axis], hi[axis]))
         # the slice: the region's extent in-plane (a small square if degenerate)
@@ -157,12 +189,19 @@ class FieldLogger:
         spacing = min(gu[1] - gu[0], gv[1] - gv[0])
         speed = np.linalg.norm(G, axis=1)
         scale = 0.9 * spacing / max(float(speed.max()), 1e-12)
-        colors = kappa_colors(kappa)
+        targets = np.asarray(model.targets)
+        p = targets.shape[1] - 1 if targets.ndim == 2 else 0
+        kap_t = targets[:, p] if len(X) else np.zeros(0)
+        ang_t = rotation_angle(targets[:, :p]) if len(X) else np.zeros(0)
+        k_range = kappa_range(np.concatenate([np.ravel(kappa), kap_t]))
+        a_range = angle_range(ang_t)
+        colors = kappa_colors(kappa, k_range)
         identity = (np.abs(kappa) < 1e-12) & (rotation_angle(theta) < 1e-12)
-        colors[identity] = GREY
+        colors[identity] = IDENTITY_ARROW
+        radii = np.where(identity, 0.03 * spacing, 0.07 * spacing).astype(np.float32)
         rec.log(
             "world/field/arrows",
-            rr.Arrows3D(origins=P, vectors=G * scale, colors=colors, radii=0.06 * spacing),
+            rr.Arrows3D(origins=P, vectors=G * scale, colors=colors, radii=radii),
         )
         corners = plane(
             np.array(
@@ -192,23 +231,19 @@ class FieldLogger:
             lines = trace_streamlines(model, seeds, box_lo, box_hi)
             rec.log(
                 "world/field/streamlines",
-                rr.LineStrips3D(lines, colors=[(60, 60, 60, 255)], radii=0.0015)
+                rr.LineStrips3D(lines, colors=[STREAMLINE_COLOR], radii=0.001)
                 if lines
                 else rr.Clear(recursive=False),
             )
-        targets = np.asarray(model.targets)
-        p = targets.shape[1] - 1 if targets.ndim == 2 else 0
         if len(X):
-            kap = targets[:, p]
-            ang = rotation_angle(targets[:, :p])
-            r = 0.004
+            r = 0.006  # wider than the path strips, so the points stay in sight
             rec.log(
                 "world/field/gp_points/kappa",
-                rr.Points3D(X, colors=kappa_colors(kap), radii=r),
+                rr.Points3D(X, colors=kappa_colors(kap_t, k_range), radii=r),
             )
             rec.log(
                 "world/field/gp_points/rotation",
-                rr.Points3D(X, colors=angle_colors(ang), radii=r),
+                rr.Points3D(X, colors=angle_colors(ang_t, a_range), radii=r),
             )
             c = float(model.locality_radius)
             pick = X[np.linspace(0, len(X) - 1, min(len(X), self.max_spheres)).round().astype(int)]
@@ -234,5 +269,13 @@ class FieldLogger:
             )
         rec.log(
             "world/field/attractor",
-            rr.Points3D([model.attractor], colors=[(0, 0, 0, 255)], radii=0.008, labels=["x*"]),
+            rr.Points3D([model.attractor], colors=[ATTRACTOR_COLOR], radii=0.008, labels=["x*"]),
         )
+        return {
+            "slice": f"{AXES[axis]} = {level:.3f} m",
+            "kappa_range": k_range,
+            "angle_range": a_range,
+            "kappa_span": (float(kap_t.min()), float(kap_t.max())) if len(X) else None,
+            "angle_max": float(ang_t.max()) if len(X) else None,
+            "n_points": len(X),
+        }

@@ -113,6 +113,7 @@ class SceneGeometry:
         self.collision_paths: list[str] = []
         self.visual_paths: list[str] = []
         used: set[str] = set()
+        lows: list[float] = []  # bottoms of the world's geoms (the table legs)
         for g in range(model.ngeom):
             b = int(model.geom_bodyid[g])
             rgba = model.geom_rgba[g].copy()
@@ -129,6 +130,13 @@ class SceneGeometry:
             )
             if arche is None:
                 continue
+            if b == 0:
+                half = (
+                    float(model.geom_size[g][2])
+                    if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX
+                    else float(model.geom_rbound[g])
+                )
+                lows.append(float(scratch.geom_xpos[g][2]) - half)
             collides = model.geom_contype[g] != 0 or model.geom_conaffinity[g] != 0
             name = model.geom(g).name.split("/")[-1]
             if not name or name.startswith("unnamed_"):  # dm_control names unnamed geoms
@@ -140,6 +148,8 @@ class SceneGeometry:
             self.geoms.append((path, arche))
             if b != 0:
                 (self.collision_paths if collides else self.visual_paths).append(path)
+        self.floor_z: float | None = min(lows) if lows else None
+        """Lowest point of the world's geoms [m] (the floor under the table), or None."""
         # only hide collision geoms of bodies drawn with visual geoms as well
         bodies_with_visual = {p.rsplit("/", 1)[0] for p in self.visual_paths}
         self.collision_paths = [
@@ -211,7 +221,7 @@ def log_task_geometry(rec: rr.RecordingStream, info: dict[str, Any]) -> None:
             elif arr.shape == (3,):
                 arche = rr.Points3D([arr], radii=0.01, labels=[key])
             elif arr.ndim == 2 and arr.shape[1] == 3 and len(arr) >= 2:
-                arche = rr.LineStrips3D([arr], radii=0.002, labels=[key])
+                arche = rr.LineStrips3D([arr], radii=0.002, labels=[key], show_labels=False)
             elif arr.ndim == 3 and arr.shape[2] == 3 and arr.shape[1] >= 2:
                 arche = rr.LineStrips3D(list(arr), radii=0.0015)
             else:

@@ -9,7 +9,6 @@ transforms), :mod:`~envs.outputs.rerun.series` (buffered time series),
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from pathlib import Path
@@ -29,6 +28,7 @@ from envs.outputs.rerun.recording import (
     part,
 )
 from envs.outputs.rerun.series import StepBuffer, declare_series, flush_steps
+from envs.outputs.rerun.summary import legend_markdown, metric_group, summary_markdown
 
 if TYPE_CHECKING:
     import mujoco
@@ -55,9 +55,12 @@ class RerunHook:
         field_grid: arrows per side of the square grid on the field slice (>= 2).
         streamlines: number of streamlines drawn after each learning update (>= 0).
         max_spheres: at most this many locality spheres (evenly sub-sampled inputs).
-        slice_axis: axis (0, 1, 2) normal to the field slice; None picks the thinnest
-            axis of the task region (z on ties). The slice passes through the median
-            training input along that axis (clipped into the region), else its centre.
+        slice_axis: axis (0, 1, 2) normal to the field slice; None picks the plane the
+            GP inputs lie in (the axis of their smallest spread; with fewer than 3 inputs
+            the thinnest axis of the task region, z on ties). The slice passes through the
+            median training input along that axis (clipped into the region).
+        trail_every: the current episode's trail (``world/trail``) is re-logged every
+            ``trail_every``-th logged step (>= 1), at most ``trail_points`` points.
         flush_rows: logged steps buffered before they are sent to the file.
 
     Raises:
@@ -74,6 +77,8 @@ class RerunHook:
         max_spheres: int = 64,
         slice_axis: int | None = None,
         flush_rows: int = 2048,
+        trail_every: int = 10,
+        trail_points: int = 300,
     ) -> None:
         if int(every) < 1:
             raise ValueError(f"every must be >= 1, got {every}")
@@ -85,6 +90,10 @@ class RerunHook:
             raise ValueError(f"slice_axis must be 0, 1, 2 or None, got {slice_axis}")
         if int(flush_rows) < 1:
             raise ValueError(f"flush_rows must be >= 1, got {flush_rows}")
+        if int(trail_every) < 1 or int(trail_points) < 2:
+            raise ValueError("trail_every must be >= 1 and trail_points >= 2")
+        self.trail_every = int(trail_every)
+        self.trail_points = int(trail_points)
         self.path = Path(path)
         self.every = int(every)
         self.field_grid = int(field_grid)
@@ -101,6 +110,9 @@ class RerunHook:
         self._global_step = 0
         self._episode = 0
         self._phase = "train"
+        self._title = ""
+        self._info: dict[str, Any] = {}
+        self._episodes: list[dict[str, Any]] = []
         self._reset_episode()
 
     # ------------------------------------------------------------------ lifecycle
@@ -167,17 +179,32 @@ class RerunHook:
         geometry = SceneGeometry(model, data)
         self._geometry = geometry
         self._buf = StepBuffer(self.flush_rows, len(geometry.moving))
-        rec.send_blueprint(task_blueprint(geometry), make_active=True, make_default=True)
+        region = _region(info)
+        rec.send_blueprint(
+            task_blueprint(geometry, region, geometry.floor_z), make_active=True, make_default=True
+        )
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         geometry.log_static(rec)
         log_task_geometry(rec, info)
+        self._title = f"{task} on {arm}"
+        self._info = info
         rec.log(
             "run/info",
             rr.TextDocument(
-                f"# {task} on {arm}\n\n```json\n{json_text(info)}\n```",
+                f"# {task} on {arm}\n\n```json\n{json_text(info, digits=6)}\n```",
                 media_type=rr.MediaType.MARKDOWN,
             ),
             static=True,
+        )
+        rec.log(
+            "run/summary",
+            rr.TextDocument(summary_markdown(self._title, info), media_type=rr.MediaType.MARKDOWN),
+            static=True,
+        )
+        self._set_time(0.0)
+        rec.log(
+            "run/legend",
+            rr.TextDocument(legend_markdown(None), media_type=rr.MediaType.MARKDOWN),
         )
         declare_series(rec)
         self._set_time(0.0)
@@ -214,6 +241,8 @@ class RerunHook:
         if not changed:
             self._path.append(np.array(record.ee_position, dtype=float))
             self._path_teacher.append(active)
+            if len(self._path) % self.trail_every == 0:
+                self._log_trail(t)
         buf = self._buf
         if buf is None:
             raise RuntimeError("RerunHook.step() before run_start()")
@@ -288,7 +317,11 @@ class RerunHook:
                 ),
             )
             return
-        self._field.log(rec, model, region)
+        field = self._field.log(rec, model, region)
+        rec.log(
+            "run/legend",
+            rr.TextDocument(legend_markdown(field), media_type=rr.MediaType.MARKDOWN),
+        )
 
     def episode_end(self, episode: int, phase: str, summary: dict[str, Any]) -> None:
         """Log the episode's path, its interventions and its summary numbers."""
@@ -298,27 +331,27 @@ class RerunHook:
         rec = self.rec
         self._set_time()
         ep = int(episode)
+        if self._teacher_prev:  # the teacher drove to the end: its stretch ends here
+            rec.log(
+                "log/teacher",
+                rr.TextLog(
+                    f"episode {ep}: teacher releases at the episode's end, "
+                    f"after {self._t_last - self._t_offset - self._teacher_since:.3f} s",
+                    level=rr.TextLogLevel.INFO,
+                ),
+            )
+        rec.log("world/trail", rr.Clear(recursive=False))  # the path below replaces it
         if self._path:
-            pts = np.array(self._path)
-            who = np.array(self._path_teacher)
-            cut = np.flatnonzero(np.diff(who.astype(np.int8))) + 1
-            strips, colors, teacher_strips = [], [], []
-            for seg, flag in zip(np.split(pts, cut), np.split(who, cut), strict=True):
-                if len(seg) < 2:
-                    continue
-                strips.append(seg)
-                colors.append(TEACHER_COLOR if flag[0] else LMDS_COLOR)
-                if flag[0]:
-                    teacher_strips.append(seg)
+            strips, colors, teacher_strips = _strips(np.array(self._path), self._path_teacher)
             if strips:
                 rec.log(
                     f"world/paths/{part(str(phase))}/episode_{ep:04d}",
-                    rr.LineStrips3D(strips, colors=colors, radii=0.002),
+                    rr.LineStrips3D(strips, colors=colors, radii=0.0015),
                 )
             if teacher_strips:
                 rec.log(
                     f"world/interventions/episode_{ep:04d}",
-                    rr.LineStrips3D(teacher_strips, colors=[TEACHER_COLOR], radii=0.005),
+                    rr.LineStrips3D(teacher_strips, colors=[TEACHER_COLOR], radii=0.0035),
                 )
         numbers = {k: v for k, v in numeric_items(summary).items() if k not in ("episode", "phase")}
         n_steps = max(self._step_in_episode, 1)
@@ -327,13 +360,21 @@ class RerunHook:
             numbers.setdefault("tracking_error_mean", self._err_sum / self._n_err)
             numbers.setdefault("tracking_error_max", self._err_max)
         for key, value in numbers.items():
-            rec.log(f"episodes/{part(key)}", rr.Scalars([value]))
+            rec.log(f"episodes/{metric_group(key)}/{part(key)}", rr.Scalars([value]))
+        self._episodes.append({"episode": ep, "phase": str(phase), **numbers})
         ok = summary.get("success")
         verdict = "success" if ok else ("failure" if ok is not None else "done")
+        details = [f"{numbers['duration_s']:.2f} s"] if "duration_s" in numbers else []
+        for key, label in (("interventions", "intervention(s)"), ("points_total", "points")):
+            if key in numbers:
+                details.append(f"{numbers[key]:g} {label}")
+        if summary.get("failure"):
+            details.append(str(summary["failure"]))
         rec.log(
             "log/run",
             rr.TextLog(
-                f"episode {ep} ({phase}): {verdict}; " + json.dumps(summary, default=str),
+                f"episode {ep} ({phase}): {verdict}"
+                + (f", {', '.join(details)}" if details else ""),
                 level=rr.TextLogLevel.INFO if ok or ok is None else rr.TextLogLevel.WARN,
             ),
         )
@@ -347,22 +388,71 @@ class RerunHook:
         self._set_time()
         rec.log(
             "run/result",
-            rr.TextDocument(f"```json\n{json_text(result)}\n```", media_type=rr.MediaType.MARKDOWN),
+            rr.TextDocument(
+                f"```json\n{json_text(result, digits=6)}\n```", media_type=rr.MediaType.MARKDOWN
+            ),
             static=True,
         )
         rec.log(
-            "log/run",
-            rr.TextLog(
-                f"run end: success {result.get('success')}, "
-                f"episodes to success {result.get('episodes_to_success')}"
+            "run/summary",
+            rr.TextDocument(
+                summary_markdown(self._title, self._info, result, self._episodes),
+                media_type=rr.MediaType.MARKDOWN,
             ),
+            static=True,
+        )
+        ets = result.get("episodes_to_success")
+        rec.log(
+            "log/run",
+            rr.TextLog(f"run end: success {result.get('success')}, episodes to success {ets}"),
         )
         self.close()
 
     # ------------------------------------------------------------------ internals
+    def _log_trail(self, t: float) -> None:
+        """The current episode's path so far (at most ``trail_points`` points)."""
+        import rerun as rr
+
+        n = len(self._path)
+        if n < 2:
+            return
+        keep = np.unique(np.linspace(0, n - 1, min(n, self.trail_points)).round().astype(int))
+        strips, colors, _ = _strips(
+            np.array(self._path)[keep], [self._path_teacher[i] for i in keep]
+        )
+        if strips:
+            self._set_time(t)
+            self.rec.log("world/trail", rr.LineStrips3D(strips, colors=colors, radii=0.0015))
 
     def _flush(self) -> None:
         buf = self._buf
         if buf is None or buf.n == 0:
             return
         flush_steps(self.rec, buf, self._geometry)
+
+
+def _region(info: dict[str, Any]) -> tuple[np.ndarray, np.ndarray] | None:
+    try:
+        arr = np.asarray(info.get("region"), dtype=float)
+    except (TypeError, ValueError):
+        return None
+    if arr.shape != (2, 3) or not np.all(np.isfinite(arr)):
+        return None
+    return np.minimum(arr[0], arr[1]), np.maximum(arr[0], arr[1])
+
+
+def _strips(
+    pts: np.ndarray, who: list[bool]
+) -> tuple[list[np.ndarray], list[tuple[int, ...]], list[np.ndarray]]:
+    """Split a path (N, 3) at the changes of driver: strips, their colours, the teacher's."""
+    flags = np.asarray(who, dtype=bool)
+    cut = np.flatnonzero(np.diff(flags.astype(np.int8))) + 1
+    strips, colors, teacher = [], [], []
+    for seg, flag in zip(np.split(pts, cut), np.split(flags, cut), strict=True):
+        if len(seg) < 2:
+            continue
+        strips.append(seg)
+        colors.append(TEACHER_COLOR if flag[0] else LMDS_COLOR)
+        if flag[0]:
+            teacher.append(seg)
+    return strips, colors, teacher

@@ -12,15 +12,43 @@ import numpy as np
 from envs.outputs.rerun.blueprint import lasa_blueprint
 from envs.outputs.rerun.field import boundary_lines, circle, edge, trace_streamlines
 from envs.outputs.rerun.recording import (
-    GREY,
+    ATTRACTOR_COLOR,
+    IDENTITY_ARROW,
     IDENTITY_COLOR,
     LOCALITY_COLOR,
+    STREAMLINE_COLOR,
     AtomicRecording,
     angle_colors,
+    angle_range,
+    hex_color,
     kappa_colors,
+    kappa_range,
     part,
     rotation_angle,
 )
+
+DEMO_COLOR = (86, 170, 255, 255)
+ROLLOUT_COLORS = {
+    "id": (255, 200, 60, 150),  # amber
+    "ood": (80, 230, 200, 150),  # teal
+    "failed": (255, 60, 200, 255),  # magenta
+}
+LINEAR_COLOR = (170, 170, 170, 150)
+BAR_COLORS = {"gpmds": (86, 170, 255, 255), "linear": (170, 170, 170, 255)}
+
+
+def view_box(name: str) -> tuple[np.ndarray, np.ndarray]:
+    """The box a shape is drawn in (normalised units): its demos and protocol starts,
+    padded by 15 % of the larger side; lo (2,), hi (2,)."""
+    from lmds import lasa
+
+    motion = lasa.load(name)
+    starts = lasa.protocol_starts(name)
+    pts = np.concatenate([motion.positions.reshape(-1, 2), starts.positions])
+    lo, hi = pts.min(0), pts.max(0)
+    pad = 0.15 * float((hi - lo).max())
+    return lo - pad, hi + pad
+
 
 if TYPE_CHECKING:
     import rerun as rr
@@ -81,7 +109,8 @@ def log_lasa(
     out = AtomicRecording(path, f"LASA {lasa.PROTOCOL}: {', '.join(names)}")
     try:
         rec = out.rec
-        rec.send_blueprint(lasa_blueprint(names), make_active=True, make_default=True)
+        bounds = {n: view_box(n) for n in names}
+        rec.send_blueprint(lasa_blueprint(names, bounds), make_active=True, make_default=True)
         rows: list[dict[str, Any]] = []
         for name in names:
             run = evaluate_shape(name, settings)
@@ -107,10 +136,7 @@ def _log_lasa_shape(
     root = f"lasa/{part(name)}"
     for group in ("field", "gp_points", "demos", "rollouts", "starts", "attractor"):
         rec.log(f"{root}/{group}", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
-    pts = np.concatenate([motion.positions.reshape(-1, 2), starts.positions])
-    lo, hi = pts.min(0), pts.max(0)
-    pad = 0.15 * float((hi - lo).max())
-    lo, hi = lo - pad, hi + pad
+    lo, hi = view_box(name)
     width = float((hi - lo).max())
     gx = np.linspace(lo[0], hi[0], field_grid)
     gy = np.linspace(lo[1], hi[1], field_grid)
@@ -120,12 +146,21 @@ def _log_lasa_shape(
     theta, kappa = model.parameters_batch(P)
     spacing = min(gx[1] - gx[0], gy[1] - gy[0])
     scale = 0.9 * spacing / max(float(np.linalg.norm(G, axis=1).max()), 1e-12)
-    colors = kappa_colors(kappa)
-    colors[(np.abs(kappa) < 1e-12) & (rotation_angle(theta) < 1e-12)] = GREY
+    targets = np.asarray(model.targets) if model.n_points else np.zeros((0, 2))
+    k_range = kappa_range(np.concatenate([np.ravel(kappa), targets[:, -1]]))
+    a_range = angle_range(rotation_angle(targets[:, :-1]))
+    colors = kappa_colors(kappa, k_range)
+    identity = (np.abs(kappa) < 1e-12) & (rotation_angle(theta) < 1e-12)
+    colors[identity] = IDENTITY_ARROW
     line_w = 0.002 * width
     rec.log(
         f"{root}/field/arrows",
-        rr.Arrows2D(origins=P, vectors=G * scale, colors=colors, radii=0.05 * spacing),
+        rr.Arrows2D(
+            origins=P,
+            vectors=G * scale,
+            colors=colors,
+            radii=np.where(identity, 0.025, 0.06) * spacing,
+        ),
         static=True,
     )
     seeds = [motion.positions[d][0] for d in range(motion.n_demos)]
@@ -136,7 +171,7 @@ def _log_lasa_shape(
     if lines:
         rec.log(
             f"{root}/field/streamlines",
-            rr.LineStrips2D(lines, colors=[(60, 60, 60, 255)], radii=line_w, draw_order=2.0),
+            rr.LineStrips2D(lines, colors=[STREAMLINE_COLOR], radii=0.6 * line_w, draw_order=2.0),
             static=True,
         )
     # the boundary often lies outside the drawn box: search a box grown by the radius
@@ -164,12 +199,11 @@ def _log_lasa_shape(
         static=True,
     )
     if model.n_points:
-        targets = np.asarray(model.targets)
         X = np.asarray(model.X)
         rec.log(
             f"{root}/gp_points/kappa",
             rr.Points2D(
-                X, colors=kappa_colors(targets[:, -1]), radii=0.006 * width, draw_order=5.0
+                X, colors=kappa_colors(targets[:, -1], k_range), radii=0.006 * width, draw_order=7.5
             ),
             static=True,
         )
@@ -177,9 +211,9 @@ def _log_lasa_shape(
             f"{root}/gp_points/rotation",
             rr.Points2D(
                 X,
-                colors=angle_colors(rotation_angle(targets[:, :-1])),
+                colors=angle_colors(rotation_angle(targets[:, :-1]), a_range),
                 radii=0.006 * width,
-                draw_order=5.0,
+                draw_order=7.5,
             ),
             static=True,
         )
@@ -187,12 +221,12 @@ def _log_lasa_shape(
     held = [motion.positions[d] for d in lasa.HELDOUT_DEMOS]
     rec.log(
         f"{root}/demos/train",
-        rr.LineStrips2D(train, colors=[(31, 119, 180, 180)], radii=1.5 * line_w, draw_order=4.0),
+        rr.LineStrips2D(train, colors=[DEMO_COLOR], radii=1.5 * line_w, draw_order=4.0),
         static=True,
     )
     rec.log(
         f"{root}/demos/heldout",
-        rr.LineStrips2D(held, colors=[(31, 119, 180, 110)], radii=line_w, draw_order=4.0),
+        rr.LineStrips2D(held, colors=[(*DEMO_COLOR[:3], 150)], radii=line_w, draw_order=4.0),
         static=True,
     )
     runs = run.rollouts["gpmds"]
@@ -200,20 +234,20 @@ def _log_lasa_shape(
     for r, is_id in zip(runs, starts.is_id, strict=True):
         key = "failed" if not r.success else ("id" if is_id else "ood")
         groups[key].append(np.asarray(r.path))
-    colors_by = {"id": (255, 127, 14, 255), "ood": (214, 39, 40, 255), "failed": (0, 0, 0, 255)}
+    colors_by = ROLLOUT_COLORS
     for key, paths in groups.items():
         entity = f"{root}/rollouts/gpmds/{key}"
         if paths:
             rec.log(
                 entity,
-                rr.LineStrips2D(paths, colors=[colors_by[key]], radii=line_w, draw_order=6.0),
+                rr.LineStrips2D(paths, colors=[colors_by[key]], radii=0.5 * line_w, draw_order=6.0),
                 static=True,
             )
     lin = [np.asarray(r.path) for r in run.rollouts.get("linear", [])]
     if lin:
         rec.log(
             f"{root}/rollouts/linear",
-            rr.LineStrips2D(lin, colors=[(120, 120, 120, 255)], radii=line_w),
+            rr.LineStrips2D(lin, colors=[LINEAR_COLOR], radii=0.5 * line_w, draw_order=6.0),
             static=True,
         )
     for key, mask in (("id", starts.is_id), ("ood", ~starts.is_id)):
@@ -221,8 +255,8 @@ def _log_lasa_shape(
             f"{root}/starts/{key}",
             rr.Points2D(
                 starts.positions[mask],
-                colors=[colors_by[key]],
-                radii=0.008 * width,
+                colors=[(*colors_by[key][:3], 255)],
+                radii=0.006 * width,
                 labels=[str(s) for s in starts.ids[mask]],
                 show_labels=False,
                 draw_order=7.0,
@@ -233,7 +267,7 @@ def _log_lasa_shape(
         f"{root}/attractor",
         rr.Points2D(
             [model.attractor],
-            colors=[(0, 0, 0, 255)],
+            colors=[ATTRACTOR_COLOR],
             radii=0.015 * width,
             labels=["x*"],
             draw_order=8.0,
@@ -266,18 +300,44 @@ def _log_lasa_summary(
 
     by = {(r["shape"], r["method"]): r for r in rows}
     methods = sorted({r["method"] for r in rows}, key=lambda m: (m != "gpmds", m))
+    stride = len(methods) + 1  # the methods' bars side by side, a gap between shapes
     for group in ("id", "ood", "all"):
-        for method in methods:
-            values = [by[(n, method)]["success_rate"][group] for n in names if (n, method) in by]
+        for j, method in enumerate(methods):
+            idx = [i for i, n in enumerate(names) if (n, method) in by]
+            values = [by[(names[i], method)]["success_rate"][group] for i in idx]
             rec.log(
                 f"summary/success_{group}/{method}",
-                rr.BarChart(np.asarray(values, dtype=float)),
+                rr.BarChart(
+                    np.asarray(values, dtype=float),
+                    abscissa=np.asarray([stride * i + j for i in idx], dtype=float),
+                    color=BAR_COLORS.get(method, (200, 120, 60, 255)),
+                ),
                 static=True,
             )
+    positions = ", ".join(f"{stride * i}: {n}" for i, n in enumerate(names))
+    legend = [
+        "**Bars** (success rate 0-1): "
+        + ", ".join(f"{m} `{hex_color(BAR_COLORS.get(m, (200, 120, 60)))}`" for m in methods)
+        + f" side by side per shape; shapes at x = {positions}.",
+        "**Field tab:** arrows g(x) by kappa (coolwarm, blue = slower, white = 0, red = "
+        f"faster; range fitted per shape, symmetric about 0), thin grey "
+        f"`{hex_color(IDENTITY_ARROW)}` arrows M = I; GP points by kappa on the same scale; "
+        f"streamlines light grey; locality boundary violet `{hex_color(LOCALITY_COLOR)}`; "
+        f"M = I ball green `{hex_color(IDENTITY_COLOR)}`; x* yellow.",
+        f"**Rollouts tab:** demos blue `{hex_color(DEMO_COLOR)}` (thick: training, thin: "
+        f"held out); GP-MDS rollouts from ID starts amber `{hex_color(ROLLOUT_COLORS['id'])}`, "
+        f"OOD starts teal `{hex_color(ROLLOUT_COLORS['ood'])}`, failed magenta "
+        f"`{hex_color(ROLLOUT_COLORS['failed'])}`. **Linear tab:** the linear DS's rollouts "
+        "grey. **Rotation tab:** GP points by |theta|, viridis from 0 (purple) to the "
+        "shape's largest angle (yellow).",
+    ]
+    rec.log(
+        "summary/legend",
+        rr.TextDocument("\n\n".join(legend), media_type=rr.MediaType.MARKDOWN),
+        static=True,
+    )
     table = [
         "# LASA benchmark",
-        "",
-        "Bars: one per shape, in this order: " + ", ".join(names),
         "",
         "| shape | method | success ID | OOD | all | MRD ID | MRD OOD | DTW | kept |",
         "|---|---|---|---|---|---|---|---|---|",

@@ -24,15 +24,25 @@ if TYPE_CHECKING:
 APPLICATION_ID = "lmds-bench"
 """The rerun application id of every recording (one blueprint per application)."""
 
-LMDS_COLOR = (31, 119, 180, 255)
+# The spatial views draw on a fixed dark background (BACKGROUND), whatever the viewer's
+# theme, so that every colour below reads the same on the light and the dark theme.
+BACKGROUND = (28, 31, 38, 255)
+"""Background of the 2-D and 3-D views (RGBA, 0-255)."""
+LMDS_COLOR = (86, 170, 255, 255)
 """Path colour where LMDS drove (RGBA, 0-255)."""
-TEACHER_COLOR = (255, 127, 14, 255)
+TEACHER_COLOR = (255, 140, 26, 255)
 """Path colour where the teacher drove (RGBA, 0-255)."""
 GREY = (150, 150, 150, 255)
-LOCALITY_COLOR = (148, 103, 189, 255)
-IDENTITY_COLOR = (44, 160, 44, 255)
-_KAPPA_RANGE = (-1.0, 1.0)
-_ANGLE_RANGE = (0.0, 0.5 * math.pi)  # [rad]; larger angles get the top colour
+IDENTITY_ARROW = (105, 105, 110, 255)  # field arrows where M = I (dim, thin)
+STREAMLINE_COLOR = (200, 200, 205, 255)
+ATTRACTOR_COLOR = (255, 230, 60, 255)
+LOCALITY_COLOR = (190, 140, 255, 255)
+IDENTITY_COLOR = (80, 220, 120, 255)
+GRID_COLOR = (110, 110, 120, 110)
+KAPPA_CMAP = "coolwarm"
+ANGLE_CMAP = "viridis"
+_KAPPA_MIN_SPAN = 0.1
+_ANGLE_MIN_SPAN = 0.1  # [rad]
 
 
 # ---------------------------------------------------------------------------- files
@@ -106,12 +116,52 @@ def colors(values: np.ndarray, vmin: float, vmax: float, cmap: str) -> np.ndarra
     return (matplotlib.colormaps[cmap](t) * 255).round().astype(np.uint8)
 
 
-def kappa_colors(kappa: np.ndarray) -> np.ndarray:
-    return colors(kappa, *_KAPPA_RANGE, "coolwarm")
+def kappa_range(kappa: np.ndarray) -> tuple[float, float]:
+    """A colour range for kappa values, symmetric about 0 (white = no speed change):
+    [-m, m] with m = max |kappa| (at least 0.1)."""
+    k = np.asarray(kappa, dtype=float)
+    k = k[np.isfinite(k)]
+    m = max(float(np.abs(k).max()) if k.size else 0.0, _KAPPA_MIN_SPAN)
+    return -m, m
 
 
-def angle_colors(angle: np.ndarray) -> np.ndarray:
-    return colors(angle, *_ANGLE_RANGE, "viridis")
+def angle_range(angle: np.ndarray) -> tuple[float, float]:
+    """A colour range for rotation angles [rad]: [0, max angle] (at least 0.1 rad)."""
+    a = np.asarray(angle, dtype=float)
+    a = a[np.isfinite(a)]
+    return 0.0, max(float(a.max()) if a.size else 0.0, _ANGLE_MIN_SPAN)
+
+
+def kappa_colors(kappa: np.ndarray, vrange: tuple[float, float] | None = None) -> np.ndarray:
+    """RGBA (N, 4) of kappa (N,) on ``coolwarm`` over ``vrange`` (default :func:`kappa_range`)."""
+    return colors(kappa, *(vrange or kappa_range(kappa)), KAPPA_CMAP)
+
+
+def angle_colors(angle: np.ndarray, vrange: tuple[float, float] | None = None) -> np.ndarray:
+    """RGBA (N, 4) of angles (N,) [rad] on ``viridis`` over ``vrange`` (default
+    :func:`angle_range`)."""
+    return colors(angle, *(vrange or angle_range(angle)), ANGLE_CMAP)
+
+
+def hex_color(rgba: tuple[int, ...]) -> str:
+    """``#rrggbb`` of an RGBA tuple (0-255)."""
+    return "#" + "".join(f"{int(c):02x}" for c in rgba[:3])
+
+
+def rounded(obj: Any, digits: int = 4) -> Any:
+    """``obj`` with every float rounded to ``digits`` significant digits (dicts, lists kept)."""
+    if isinstance(obj, dict):
+        return {k: rounded(v, digits) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [rounded(v, digits) for v in obj]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (float, np.floating)):
+        x = float(obj)
+        return float(f"{x:.{digits}g}") if math.isfinite(x) else x
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
 
 
 def quat_xyzw(wxyz: np.ndarray) -> np.ndarray:
@@ -119,8 +169,11 @@ def quat_xyzw(wxyz: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.asarray(wxyz)[..., [1, 2, 3, 0]], dtype=np.float32)
 
 
-def json_text(obj: Any) -> str:
-    return json.dumps(obj, indent=2, default=str, allow_nan=True)
+def json_text(obj: Any, digits: int | None = None) -> str:
+    """Indented JSON of ``obj``; floats rounded to ``digits`` significant digits if given."""
+    return json.dumps(
+        obj if digits is None else rounded(obj, digits), indent=2, default=str, allow_nan=True
+    )
 
 
 def numeric_items(summary: dict[str, Any]) -> dict[str, float]:

@@ -43,29 +43,34 @@ class StepBuffer:
         self.quat = np.empty((capacity, n_bodies, 4))
 
 
+SERIES = {
+    "plots/speed/commanded": ("commanded", (230, 75, 75), 1.5),
+    "plots/speed/achieved": ("achieved", (60, 150, 240), 2.5),
+    "plots/speed/lmds": ("LMDS", (60, 190, 90), 1.5),
+    "plots/tracking_error": ("tracking error", (230, 75, 75), 1.5),
+    "plots/modulation/kappa": ("kappa", (160, 110, 220), 1.5),
+    "plots/modulation/rotation_angle": ("rotation angle [rad]", (190, 130, 60), 1.5),
+    "plots/teacher_active": ("teacher active", TEACHER_COLOR[:3], 1.5),
+    "plots/points_kept": ("points kept (learning updates)", (30, 190, 200), 2.5),
+}
+"""Name, colour and width of each single ``plots/...`` series."""
+VELOCITY = {
+    # commanded: light shades, thin; achieved: saturated, thick
+    "commanded": ([(255, 160, 160), (160, 230, 160), (160, 195, 255)], 1.0),
+    "achieved": ([(214, 39, 40), (30, 150, 30), (31, 100, 200)], 2.5),
+}
+
+
 def declare_series(rec: rr.RecordingStream) -> None:
-    """Log the static names and colours of the ``plots/...`` series."""
+    """Log the static names, colours and widths of the ``plots/...`` series."""
     import rerun as rr
 
-    series = {
-        "plots/speed/commanded": ("commanded", (214, 39, 40)),
-        "plots/speed/achieved": ("achieved", (31, 119, 180)),
-        "plots/speed/lmds": ("LMDS", (44, 160, 44)),
-        "plots/tracking_error": ("tracking error", (214, 39, 40)),
-        "plots/modulation/kappa": ("kappa", (148, 103, 189)),
-        "plots/modulation/rotation_angle": ("rotation angle [rad]", (140, 86, 75)),
-        "plots/teacher_active": ("teacher active", TEACHER_COLOR[:3]),
-        "plots/points_kept": ("points kept", (23, 190, 207)),
-    }
-    for path, (name, color) in series.items():
-        rec.log(path, rr.SeriesLines(names=[name], colors=[color]), static=True)
-    for which in ("commanded", "achieved"):
+    for path, (name, color, width) in SERIES.items():
+        rec.log(path, rr.SeriesLines(names=[name], colors=[color], widths=[width]), static=True)
+    for which, (cols, width) in VELOCITY.items():
         rec.log(
             f"plots/velocity/{which}",
-            rr.SeriesLines(
-                names=[f"{which} {a}" for a in "xyz"],
-                colors=[(214, 39, 40), (44, 160, 44), (31, 119, 180)],
-            ),
+            rr.SeriesLines(names=[f"{which} v{a}" for a in "xyz"], colors=cols, widths=[width] * 3),
             static=True,
         )
 
@@ -98,8 +103,12 @@ def flush_steps(
         indexes=index,
         columns=rr.Points3D.columns(
             positions=buf.ee[:n],
-            colors=np.tile(np.array(LMDS_COLOR, np.uint8), (n, 1)),
-            radii=np.full(n, 0.008, np.float32),
+            colors=np.where(
+                buf.teacher[:n, None] > 0.5,
+                np.array(TEACHER_COLOR, np.uint8),
+                np.array(LMDS_COLOR, np.uint8),
+            ).astype(np.uint8),
+            radii=np.full(n, 0.009, np.float32),
         ).partition(np.ones(n, dtype=np.int64)),
     )
     scalars = {
