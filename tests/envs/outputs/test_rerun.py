@@ -115,6 +115,8 @@ def test_run_recording_has_the_expected_entities(recorded_run):
     assert temporal[f"world/paths/eval/episode_{EPISODES - 1:04d}"] == 1
     assert f"world/interventions/episode_{EPISODES - 1:04d}" not in temporal
     assert temporal["log/teacher"] == transitions
+    # the current episode's trail, re-logged along the episode and cleared at its end
+    assert temporal["world/trail"] >= EPISODES
     # the field, re-logged after each learning update
     for field in (
         "world/field/arrows",
@@ -128,9 +130,18 @@ def test_run_recording_has_the_expected_entities(recorded_run):
         assert temporal[field] == train, field
     assert temporal["plots/points_kept"] == train
     # per-episode numbers
-    for key in ("success", "points_kept", "corrections", "tracking_error_mean"):
-        assert temporal[f"episodes/{key}"] == EPISODES, key
+    groups = {
+        "success": "fraction",
+        "points_kept": "count",
+        "corrections": "count",
+        "tracking_error_mean": "ratio",
+        "teacher_fraction": "fraction",
+    }
+    for key, group in groups.items():
+        assert temporal[f"episodes/{group}/{key}"] == EPISODES, key
     assert static["run/info"] == 1 and static["run/result"] == 1
+    assert static["run/summary"] == 2  # at the start, then with the result
+    assert temporal["run/legend"] == 1 + train  # before the field, then at each update
     assert result["points_kept"] > 0
 
 
@@ -201,6 +212,8 @@ def test_hook_arguments_are_validated(tmp_path):
         RerunHook(tmp_path / "x.rrd", every=0)
     with pytest.raises(ValueError, match="slice_axis"):
         RerunHook(tmp_path / "x.rrd", slice_axis=3)
+    with pytest.raises(ValueError, match="trail_every"):
+        RerunHook(tmp_path / "x.rrd", trail_every=0)
     with pytest.raises(RuntimeError):
         RerunHook(tmp_path / "x.rrd").close()
 
@@ -328,3 +341,62 @@ def test_two_dimensional_model_logs_points_kept_but_no_field(tmp_path, strict_re
     assert temporal["plots/points_kept"] == 1
     assert temporal["log/run"] == 2  # run start and the warning
     assert not [e for e in temporal if e.startswith("world/field")]
+
+
+def _text(path: Path, entity: str) -> list[str]:
+    out = []
+    for chunk in RrdReader(path).stream():
+        if chunk.entity_path == entity:
+            batch = chunk.to_record_batch()
+            name = next(n for n in batch.schema.names if n.endswith(":text"))
+            out += [str(v.as_py()[0]) for v in batch.column(batch.schema.get_field_index(name))]
+    return out
+
+
+def test_run_recording_texts_are_short_rounded_and_complete(recorded_run):
+    path, _ = recorded_run
+    summary = _text(path, "/run/summary")
+    assert "## Result" in summary[-1] and "## Episodes" in summary[-1]
+    assert "| success | yes |" in summary[-1] or "| success | no |" in summary[-1]
+    logs = _text(path, "/log/run") + _text(path, "/log/teacher")
+    assert all(len(line) < 160 for line in logs), max(logs, key=len)
+    # no unrounded floats such as 3.4039999999
+    assert not [line for line in logs if any(len(w) > 12 and w[0].isdigit() for w in line.split())]
+    legend = _text(path, "/run/legend")
+    assert "coolwarm" in legend[-1] and "viridis" in legend[-1]
+    teacher = _text(path, "/log/teacher")
+    assert sum("takes over" in t for t in teacher) == sum("releases" in t for t in teacher)
+
+
+def test_slice_lies_in_the_plane_of_the_gp_points():
+    from envs.outputs.rerun.field import pick_slice_axis
+
+    rng = np.random.default_rng(0)
+    lo, hi = np.array([0.46, -0.2, 0.17]), np.array([0.7, 0.2, 0.43])  # polish region
+    pattern = np.column_stack([rng.uniform(0.5, 0.65, 40), rng.uniform(-0.1, 0.1, 40)])
+    X = np.column_stack([pattern, np.full(40, 0.2)])  # a pattern at z = 0.2
+    assert pick_slice_axis(X, lo, hi) == 2
+    assert pick_slice_axis(X[:, [2, 0, 1]], lo, hi) == 0
+    assert pick_slice_axis(np.zeros((0, 3)), lo, hi) == 0  # no points: thinnest region axis
+
+
+def test_colour_ranges_fit_the_data():
+    from envs.outputs.rerun.recording import angle_range, kappa_colors, kappa_range
+
+    assert kappa_range(np.array([0.2, 1.5, -0.3])) == (-1.5, 1.5)
+    assert angle_range(np.array([0.1, 2.05])) == (0.0, 2.05)
+    c = kappa_colors(np.array([-1.5, 0.0, 1.5]), (-1.5, 1.5))
+    assert c[0, 2] > c[0, 0] and c[2, 0] > c[2, 2]  # blue below, red above
+    assert len({tuple(row) for row in c}) == 3  # the ends are not clipped together
+
+
+def test_lasa_bars_sit_side_by_side(lasa_recording):
+    xs = {}
+    for chunk in RrdReader(lasa_recording).stream():
+        if chunk.entity_path.startswith("/summary/success_all/"):
+            batch = chunk.to_record_batch()
+            name = next(n for n in batch.schema.names if n.endswith(":abscissa"))
+            tensor = batch.column(batch.schema.get_field_index(name))[0].as_py()[0]
+            xs[chunk.entity_path.rsplit("/", 1)[-1]] = [float(x) for x in tensor["buffer"]]
+    assert set(xs) == {"gpmds", "linear"}
+    assert xs["gpmds"] == [0.0, 3.0] and xs["linear"] == [1.0, 4.0]  # side by side, a gap
