@@ -90,6 +90,8 @@ def make_hook(path: str | None, slice_axis: str = "auto") -> Any:
         from envs.exceptions import ConfigError
 
         raise ConfigError(f"--rerun needs envs.outputs.rerun.RerunHook: {exc}") from exc
+    if axes[slice_axis] is None:
+        return RerunHook(path)
     return RerunHook(path, slice_axis=axes[slice_axis])
 
 

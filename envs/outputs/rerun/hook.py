@@ -188,26 +188,11 @@ class RerunHook:
         log_task_geometry(rec, info)
         self._title = f"{task} on {arm}"
         self._info = info
-        rec.log(
-            "run/info",
-            rr.TextDocument(
-                f"# {task} on {arm}\n\n```json\n{json_text(info, digits=6)}\n```",
-                media_type=rr.MediaType.MARKDOWN,
-            ),
-            static=True,
-        )
-        rec.log(
-            "run/summary",
-            rr.TextDocument(summary_markdown(self._title, info), media_type=rr.MediaType.MARKDOWN),
-            static=True,
-        )
-        self._set_time(0.0)
-        rec.log(
-            "run/legend",
-            rr.TextDocument(legend_markdown(None), media_type=rr.MediaType.MARKDOWN),
-        )
+        _log_documents(rec, self._title, info)
         declare_series(rec)
         self._set_time(0.0)
+        legend = rr.TextDocument(legend_markdown(None), media_type=rr.MediaType.MARKDOWN)
+        rec.log("run/legend", legend)
         rec.log("log/run", rr.TextLog(f"run start: task {task}, arm {arm}"))
 
     def episode_start(self, episode: int, phase: str, data: mujoco.MjData) -> None:
@@ -266,7 +251,6 @@ class RerunHook:
             self._flush()
 
     def _teacher_changed(self, record: StepRecord, active: bool, t: float) -> None:
-        import rerun as rr
 
         pos = np.array(record.ee_position, dtype=float)
         # the stretch boundary belongs to both stretches, so the coloured strips join
@@ -276,27 +260,10 @@ class RerunHook:
         self._path_teacher.append(active)
         self._teacher_prev = active
         self._set_time(t)
-        xyz = ", ".join(f"{c:.3f}" for c in pos)
         if active:
             self._teacher_since = record.time
             self._teacher_from = pos
-            self.rec.log(
-                "log/teacher",
-                rr.TextLog(
-                    f"episode {self._episode}: teacher takes over at t = {record.time:.3f} s, "
-                    f"x = ({xyz}) m",
-                    level=rr.TextLogLevel.WARN,
-                ),
-            )
-        else:
-            self.rec.log(
-                "log/teacher",
-                rr.TextLog(
-                    f"episode {self._episode}: teacher releases at t = {record.time:.3f} s, "
-                    f"x = ({xyz}) m, after {record.time - self._teacher_since:.3f} s",
-                    level=rr.TextLogLevel.INFO,
-                ),
-            )
+        _log_teacher(self.rec, self._episode, active, record.time, pos, self._teacher_since)
 
     def learning_update(
         self, episode: int, model: GPMDS, region: tuple[np.ndarray, np.ndarray]
@@ -332,27 +299,11 @@ class RerunHook:
         self._set_time()
         ep = int(episode)
         if self._teacher_prev:  # the teacher drove to the end: its stretch ends here
-            rec.log(
-                "log/teacher",
-                rr.TextLog(
-                    f"episode {ep}: teacher releases at the episode's end, "
-                    f"after {self._t_last - self._t_offset - self._teacher_since:.3f} s",
-                    level=rr.TextLogLevel.INFO,
-                ),
-            )
+            t_end = self._t_last - self._t_offset
+            _log_teacher(rec, ep, False, t_end, None, self._teacher_since)
         rec.log("world/trail", rr.Clear(recursive=False))  # the path below replaces it
         if self._path:
-            strips, colors, teacher_strips = _strips(np.array(self._path), self._path_teacher)
-            if strips:
-                rec.log(
-                    f"world/paths/{part(str(phase))}/episode_{ep:04d}",
-                    rr.LineStrips3D(strips, colors=colors, radii=0.0015),
-                )
-            if teacher_strips:
-                rec.log(
-                    f"world/interventions/episode_{ep:04d}",
-                    rr.LineStrips3D(teacher_strips, colors=[TEACHER_COLOR], radii=0.0035),
-                )
+            _log_path(rec, ep, str(phase), np.array(self._path), self._path_teacher)
         numbers = {k: v for k, v in numeric_items(summary).items() if k not in ("episode", "phase")}
         n_steps = max(self._step_in_episode, 1)
         numbers.setdefault("teacher_fraction", self._n_teacher_steps / n_steps)
@@ -362,22 +313,7 @@ class RerunHook:
         for key, value in numbers.items():
             rec.log(f"episodes/{metric_group(key)}/{part(key)}", rr.Scalars([value]))
         self._episodes.append({"episode": ep, "phase": str(phase), **numbers})
-        ok = summary.get("success")
-        verdict = "success" if ok else ("failure" if ok is not None else "done")
-        details = [f"{numbers['duration_s']:.2f} s"] if "duration_s" in numbers else []
-        for key, label in (("interventions", "intervention(s)"), ("points_total", "points")):
-            if key in numbers:
-                details.append(f"{numbers[key]:g} {label}")
-        if summary.get("failure"):
-            details.append(str(summary["failure"]))
-        rec.log(
-            "log/run",
-            rr.TextLog(
-                f"episode {ep} ({phase}): {verdict}"
-                + (f", {', '.join(details)}" if details else ""),
-                level=rr.TextLogLevel.INFO if ok or ok is None else rr.TextLogLevel.WARN,
-            ),
-        )
+        _log_episode_line(rec, ep, str(phase), summary, numbers)
 
     def run_end(self, result: dict[str, Any]) -> None:
         """Log the result document and write the file."""
@@ -386,21 +322,7 @@ class RerunHook:
         rec = self.rec
         self._flush()
         self._set_time()
-        rec.log(
-            "run/result",
-            rr.TextDocument(
-                f"```json\n{json_text(result, digits=6)}\n```", media_type=rr.MediaType.MARKDOWN
-            ),
-            static=True,
-        )
-        rec.log(
-            "run/summary",
-            rr.TextDocument(
-                summary_markdown(self._title, self._info, result, self._episodes),
-                media_type=rr.MediaType.MARKDOWN,
-            ),
-            static=True,
-        )
+        _log_documents(rec, self._title, self._info, result, self._episodes)
         ets = result.get("episodes_to_success")
         rec.log(
             "log/run",
@@ -456,3 +378,93 @@ def _strips(
         if flag[0]:
             teacher.append(seg)
     return strips, colors, teacher
+
+
+def _log_teacher(
+    rec: rr.RecordingStream,
+    episode: int,
+    active: bool,
+    t: float,
+    pos: np.ndarray | None,
+    since: float,
+) -> None:
+    """A take-over (``active``) or release at episode time ``t`` [s]; ``pos`` None: the
+    episode's end."""
+    import rerun as rr
+
+    where = "" if pos is None else ", x = (" + ", ".join(f"{c:.3f}" for c in pos) + ") m"
+    if active:
+        text = f"episode {episode}: teacher takes over at t = {t:.3f} s{where}"
+        level = rr.TextLogLevel.WARN
+    else:
+        at = "the episode's end" if pos is None else f"t = {t:.3f} s"
+        text = f"episode {episode}: teacher releases at {at}{where}, after {t - since:.3f} s"
+        level = rr.TextLogLevel.INFO
+    rec.log("log/teacher", rr.TextLog(text, level=level))
+
+
+def _log_path(
+    rec: rr.RecordingStream, ep: int, phase: str, pts: np.ndarray, who: list[bool]
+) -> None:
+    """An episode's path (thin, by driver) and the teacher's stretches (thicker)."""
+    import rerun as rr
+
+    strips, colors, teacher_strips = _strips(pts, who)
+    if strips:
+        rec.log(
+            f"world/paths/{part(phase)}/episode_{ep:04d}",
+            rr.LineStrips3D(strips, colors=colors, radii=0.0015),
+        )
+    if teacher_strips:
+        rec.log(
+            f"world/interventions/episode_{ep:04d}",
+            rr.LineStrips3D(teacher_strips, colors=[TEACHER_COLOR], radii=0.0035),
+        )
+
+
+def _log_episode_line(
+    rec: rr.RecordingStream,
+    ep: int,
+    phase: str,
+    summary: dict[str, Any],
+    numbers: dict[str, float],
+) -> None:
+    """One short, rounded log line per episode: verdict, duration, interventions, points."""
+    import rerun as rr
+
+    ok = summary.get("success")
+    verdict = "success" if ok else ("failure" if ok is not None else "done")
+    details = [f"{numbers['duration_s']:.2f} s"] if "duration_s" in numbers else []
+    for key, label in (("interventions", "intervention(s)"), ("points_total", "points")):
+        if key in numbers:
+            details.append(f"{numbers[key]:g} {label}")
+    if summary.get("failure"):
+        details.append(str(summary["failure"]))
+    rec.log(
+        "log/run",
+        rr.TextLog(
+            ", ".join([f"episode {ep} ({phase}): {verdict}", *details]),
+            level=rr.TextLogLevel.INFO if ok or ok is None else rr.TextLogLevel.WARN,
+        ),
+    )
+
+
+def _log_documents(
+    rec: rr.RecordingStream,
+    title: str,
+    info: dict[str, Any],
+    result: dict[str, Any] | None = None,
+    episodes: list[dict[str, Any]] | None = None,
+) -> None:
+    """``run/info`` (or ``run/result`` once there is a result) as JSON, and ``run/summary``."""
+    import rerun as rr
+
+    md = rr.MediaType.MARKDOWN
+    if result is None:
+        doc = f"# {title}\n\n```json\n{json_text(info, digits=6)}\n```"
+        rec.log("run/info", rr.TextDocument(doc, media_type=md), static=True)
+    else:
+        doc = f"```json\n{json_text(result, digits=6)}\n```"
+        rec.log("run/result", rr.TextDocument(doc, media_type=md), static=True)
+    summary = summary_markdown(title, info, result, episodes or [])
+    rec.log("run/summary", rr.TextDocument(summary, media_type=md), static=True)
