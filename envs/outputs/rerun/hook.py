@@ -9,7 +9,6 @@ transforms), :mod:`~envs.outputs.rerun.series` (buffered time series),
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from pathlib import Path
@@ -29,6 +28,7 @@ from envs.outputs.rerun.recording import (
     part,
 )
 from envs.outputs.rerun.series import StepBuffer, declare_series, flush_steps
+from envs.outputs.rerun.summary import legend_markdown, metric_group, summary_markdown
 
 if TYPE_CHECKING:
     import mujoco
@@ -55,9 +55,12 @@ class RerunHook:
         field_grid: arrows per side of the square grid on the field slice (>= 2).
         streamlines: number of streamlines drawn after each learning update (>= 0).
         max_spheres: at most this many locality spheres (evenly sub-sampled inputs).
-        slice_axis: axis (0, 1, 2) normal to the field slice; None picks the thinnest
-            axis of the task region (z on ties). The slice passes through the median
-            training input along that axis (clipped into the region), else its centre.
+        slice_axis: axis (0, 1, 2) normal to the field slice; None picks the plane the
+            GP inputs lie in (the axis of their smallest spread; with fewer than 3 inputs
+            the thinnest axis of the task region, z on ties). The slice passes through the
+            median training input along that axis (clipped into the region).
+        trail_every: the current episode's trail (``world/trail``) is re-logged every
+            ``trail_every``-th logged step (>= 1), at most ``trail_points`` points.
         flush_rows: logged steps buffered before they are sent to the file.
 
     Raises:
@@ -74,6 +77,8 @@ class RerunHook:
         max_spheres: int = 64,
         slice_axis: int | None = None,
         flush_rows: int = 2048,
+        trail_every: int = 10,
+        trail_points: int = 300,
     ) -> None:
         if int(every) < 1:
             raise ValueError(f"every must be >= 1, got {every}")
@@ -85,6 +90,10 @@ class RerunHook:
             raise ValueError(f"slice_axis must be 0, 1, 2 or None, got {slice_axis}")
         if int(flush_rows) < 1:
             raise ValueError(f"flush_rows must be >= 1, got {flush_rows}")
+        if int(trail_every) < 1 or int(trail_points) < 2:
+            raise ValueError("trail_every must be >= 1 and trail_points >= 2")
+        self.trail_every = int(trail_every)
+        self.trail_points = int(trail_points)
         self.path = Path(path)
         self.every = int(every)
         self.field_grid = int(field_grid)
@@ -101,6 +110,9 @@ class RerunHook:
         self._global_step = 0
         self._episode = 0
         self._phase = "train"
+        self._title = ""
+        self._info: dict[str, Any] = {}
+        self._episodes: list[dict[str, Any]] = []
         self._reset_episode()
 
     # ------------------------------------------------------------------ lifecycle
@@ -167,20 +179,20 @@ class RerunHook:
         geometry = SceneGeometry(model, data)
         self._geometry = geometry
         self._buf = StepBuffer(self.flush_rows, len(geometry.moving))
-        rec.send_blueprint(task_blueprint(geometry), make_active=True, make_default=True)
+        region = _region(info)
+        rec.send_blueprint(
+            task_blueprint(geometry, region, geometry.floor_z), make_active=True, make_default=True
+        )
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         geometry.log_static(rec)
         log_task_geometry(rec, info)
-        rec.log(
-            "run/info",
-            rr.TextDocument(
-                f"# {task} on {arm}\n\n```json\n{json_text(info)}\n```",
-                media_type=rr.MediaType.MARKDOWN,
-            ),
-            static=True,
-        )
+        self._title = f"{task} on {arm}"
+        self._info = info
+        _log_documents(rec, self._title, info)
         declare_series(rec)
         self._set_time(0.0)
+        legend = rr.TextDocument(legend_markdown(None), media_type=rr.MediaType.MARKDOWN)
+        rec.log("run/legend", legend)
         rec.log("log/run", rr.TextLog(f"run start: task {task}, arm {arm}"))
 
     def episode_start(self, episode: int, phase: str, data: mujoco.MjData) -> None:
@@ -214,6 +226,8 @@ class RerunHook:
         if not changed:
             self._path.append(np.array(record.ee_position, dtype=float))
             self._path_teacher.append(active)
+            if len(self._path) % self.trail_every == 0:
+                self._log_trail(t)
         buf = self._buf
         if buf is None:
             raise RuntimeError("RerunHook.step() before run_start()")
@@ -237,7 +251,6 @@ class RerunHook:
             self._flush()
 
     def _teacher_changed(self, record: StepRecord, active: bool, t: float) -> None:
-        import rerun as rr
 
         pos = np.array(record.ee_position, dtype=float)
         # the stretch boundary belongs to both stretches, so the coloured strips join
@@ -247,27 +260,10 @@ class RerunHook:
         self._path_teacher.append(active)
         self._teacher_prev = active
         self._set_time(t)
-        xyz = ", ".join(f"{c:.3f}" for c in pos)
         if active:
             self._teacher_since = record.time
             self._teacher_from = pos
-            self.rec.log(
-                "log/teacher",
-                rr.TextLog(
-                    f"episode {self._episode}: teacher takes over at t = {record.time:.3f} s, "
-                    f"x = ({xyz}) m",
-                    level=rr.TextLogLevel.WARN,
-                ),
-            )
-        else:
-            self.rec.log(
-                "log/teacher",
-                rr.TextLog(
-                    f"episode {self._episode}: teacher releases at t = {record.time:.3f} s, "
-                    f"x = ({xyz}) m, after {record.time - self._teacher_since:.3f} s",
-                    level=rr.TextLogLevel.INFO,
-                ),
-            )
+        _log_teacher(self.rec, self._episode, active, record.time, pos, self._teacher_since)
 
     def learning_update(
         self, episode: int, model: GPMDS, region: tuple[np.ndarray, np.ndarray]
@@ -288,7 +284,11 @@ class RerunHook:
                 ),
             )
             return
-        self._field.log(rec, model, region)
+        field = self._field.log(rec, model, region)
+        rec.log(
+            "run/legend",
+            rr.TextDocument(legend_markdown(field), media_type=rr.MediaType.MARKDOWN),
+        )
 
     def episode_end(self, episode: int, phase: str, summary: dict[str, Any]) -> None:
         """Log the episode's path, its interventions and its summary numbers."""
@@ -298,28 +298,12 @@ class RerunHook:
         rec = self.rec
         self._set_time()
         ep = int(episode)
+        if self._teacher_prev:  # the teacher drove to the end: its stretch ends here
+            t_end = self._t_last - self._t_offset
+            _log_teacher(rec, ep, False, t_end, None, self._teacher_since)
+        rec.log("world/trail", rr.Clear(recursive=False))  # the path below replaces it
         if self._path:
-            pts = np.array(self._path)
-            who = np.array(self._path_teacher)
-            cut = np.flatnonzero(np.diff(who.astype(np.int8))) + 1
-            strips, colors, teacher_strips = [], [], []
-            for seg, flag in zip(np.split(pts, cut), np.split(who, cut), strict=True):
-                if len(seg) < 2:
-                    continue
-                strips.append(seg)
-                colors.append(TEACHER_COLOR if flag[0] else LMDS_COLOR)
-                if flag[0]:
-                    teacher_strips.append(seg)
-            if strips:
-                rec.log(
-                    f"world/paths/{part(str(phase))}/episode_{ep:04d}",
-                    rr.LineStrips3D(strips, colors=colors, radii=0.002),
-                )
-            if teacher_strips:
-                rec.log(
-                    f"world/interventions/episode_{ep:04d}",
-                    rr.LineStrips3D(teacher_strips, colors=[TEACHER_COLOR], radii=0.005),
-                )
+            _log_path(rec, ep, str(phase), np.array(self._path), self._path_teacher)
         numbers = {k: v for k, v in numeric_items(summary).items() if k not in ("episode", "phase")}
         n_steps = max(self._step_in_episode, 1)
         numbers.setdefault("teacher_fraction", self._n_teacher_steps / n_steps)
@@ -327,16 +311,9 @@ class RerunHook:
             numbers.setdefault("tracking_error_mean", self._err_sum / self._n_err)
             numbers.setdefault("tracking_error_max", self._err_max)
         for key, value in numbers.items():
-            rec.log(f"episodes/{part(key)}", rr.Scalars([value]))
-        ok = summary.get("success")
-        verdict = "success" if ok else ("failure" if ok is not None else "done")
-        rec.log(
-            "log/run",
-            rr.TextLog(
-                f"episode {ep} ({phase}): {verdict}; " + json.dumps(summary, default=str),
-                level=rr.TextLogLevel.INFO if ok or ok is None else rr.TextLogLevel.WARN,
-            ),
-        )
+            rec.log(f"episodes/{metric_group(key)}/{part(key)}", rr.Scalars([value]))
+        self._episodes.append({"episode": ep, "phase": str(phase), **numbers})
+        _log_episode_line(rec, ep, str(phase), summary, numbers)
 
     def run_end(self, result: dict[str, Any]) -> None:
         """Log the result document and write the file."""
@@ -345,24 +322,149 @@ class RerunHook:
         rec = self.rec
         self._flush()
         self._set_time()
-        rec.log(
-            "run/result",
-            rr.TextDocument(f"```json\n{json_text(result)}\n```", media_type=rr.MediaType.MARKDOWN),
-            static=True,
-        )
+        _log_documents(rec, self._title, self._info, result, self._episodes)
+        ets = result.get("episodes_to_success")
         rec.log(
             "log/run",
-            rr.TextLog(
-                f"run end: success {result.get('success')}, "
-                f"episodes to success {result.get('episodes_to_success')}"
-            ),
+            rr.TextLog(f"run end: success {result.get('success')}, episodes to success {ets}"),
         )
         self.close()
 
     # ------------------------------------------------------------------ internals
+    def _log_trail(self, t: float) -> None:
+        """The current episode's path so far (at most ``trail_points`` points)."""
+        import rerun as rr
+
+        n = len(self._path)
+        if n < 2:
+            return
+        keep = np.unique(np.linspace(0, n - 1, min(n, self.trail_points)).round().astype(int))
+        strips, colors, _ = _strips(
+            np.array(self._path)[keep], [self._path_teacher[i] for i in keep]
+        )
+        if strips:
+            self._set_time(t)
+            self.rec.log("world/trail", rr.LineStrips3D(strips, colors=colors, radii=0.0015))
 
     def _flush(self) -> None:
         buf = self._buf
         if buf is None or buf.n == 0:
             return
         flush_steps(self.rec, buf, self._geometry)
+
+
+def _region(info: dict[str, Any]) -> tuple[np.ndarray, np.ndarray] | None:
+    try:
+        arr = np.asarray(info.get("region"), dtype=float)
+    except (TypeError, ValueError):
+        return None
+    if arr.shape != (2, 3) or not np.all(np.isfinite(arr)):
+        return None
+    return np.minimum(arr[0], arr[1]), np.maximum(arr[0], arr[1])
+
+
+def _strips(
+    pts: np.ndarray, who: list[bool]
+) -> tuple[list[np.ndarray], list[tuple[int, ...]], list[np.ndarray]]:
+    """Split a path (N, 3) at the changes of driver: strips, their colours, the teacher's."""
+    flags = np.asarray(who, dtype=bool)
+    cut = np.flatnonzero(np.diff(flags.astype(np.int8))) + 1
+    strips, colors, teacher = [], [], []
+    for seg, flag in zip(np.split(pts, cut), np.split(flags, cut), strict=True):
+        if len(seg) < 2:
+            continue
+        strips.append(seg)
+        colors.append(TEACHER_COLOR if flag[0] else LMDS_COLOR)
+        if flag[0]:
+            teacher.append(seg)
+    return strips, colors, teacher
+
+
+def _log_teacher(
+    rec: rr.RecordingStream,
+    episode: int,
+    active: bool,
+    t: float,
+    pos: np.ndarray | None,
+    since: float,
+) -> None:
+    """A take-over (``active``) or release at episode time ``t`` [s]; ``pos`` None: the
+    episode's end."""
+    import rerun as rr
+
+    where = "" if pos is None else ", x = (" + ", ".join(f"{c:.3f}" for c in pos) + ") m"
+    if active:
+        text = f"episode {episode}: teacher takes over at t = {t:.3f} s{where}"
+        level = rr.TextLogLevel.WARN
+    else:
+        at = "the episode's end" if pos is None else f"t = {t:.3f} s"
+        text = f"episode {episode}: teacher releases at {at}{where}, after {t - since:.3f} s"
+        level = rr.TextLogLevel.INFO
+    rec.log("log/teacher", rr.TextLog(text, level=level))
+
+
+def _log_path(
+    rec: rr.RecordingStream, ep: int, phase: str, pts: np.ndarray, who: list[bool]
+) -> None:
+    """An episode's path (thin, by driver) and the teacher's stretches (thicker)."""
+    import rerun as rr
+
+    strips, colors, teacher_strips = _strips(pts, who)
+    if strips:
+        rec.log(
+            f"world/paths/{part(phase)}/episode_{ep:04d}",
+            rr.LineStrips3D(strips, colors=colors, radii=0.0015),
+        )
+    if teacher_strips:
+        rec.log(
+            f"world/interventions/episode_{ep:04d}",
+            rr.LineStrips3D(teacher_strips, colors=[TEACHER_COLOR], radii=0.0035),
+        )
+
+
+def _log_episode_line(
+    rec: rr.RecordingStream,
+    ep: int,
+    phase: str,
+    summary: dict[str, Any],
+    numbers: dict[str, float],
+) -> None:
+    """One short, rounded log line per episode: verdict, duration, interventions, points."""
+    import rerun as rr
+
+    ok = summary.get("success")
+    verdict = "success" if ok else ("failure" if ok is not None else "done")
+    details = [f"{numbers['duration_s']:.2f} s"] if "duration_s" in numbers else []
+    for key, label in (("interventions", "intervention(s)"), ("points_total", "points")):
+        if key in numbers:
+            details.append(f"{numbers[key]:g} {label}")
+    if summary.get("failure"):
+        details.append(str(summary["failure"]))
+    rec.log(
+        "log/run",
+        rr.TextLog(
+            ", ".join([f"episode {ep} ({phase}): {verdict}", *details]),
+            level=rr.TextLogLevel.INFO if ok or ok is None else rr.TextLogLevel.WARN,
+        ),
+    )
+
+
+def _log_documents(
+    rec: rr.RecordingStream,
+    title: str,
+    info: dict[str, Any],
+    result: dict[str, Any] | None = None,
+    episodes: list[dict[str, Any]] | None = None,
+) -> None:
+    """``run/info`` (or ``run/result`` once there is a result) as JSON, and ``run/summary``."""
+    import rerun as rr
+
+    md = rr.MediaType.MARKDOWN
+    if result is None:
+        doc = f"# {title}\n\n```json\n{json_text(info, digits=6)}\n```"
+        rec.log("run/info", rr.TextDocument(doc, media_type=md), static=True)
+    else:
+        doc = f"```json\n{json_text(result, digits=6)}\n```"
+        rec.log("run/result", rr.TextDocument(doc, media_type=md), static=True)
+    summary = summary_markdown(title, info, result, episodes or [])
+    rec.log("run/summary", rr.TextDocument(summary, media_type=md), static=True)
