@@ -356,6 +356,20 @@ def _interrupt_on_sigterm() -> None:
         signal.signal(signal.SIGTERM, handler)
 
 
+def _ignore_further_interrupts() -> None:
+    """Once interrupted, shut down with exit status 130 whatever else arrives.
+
+    A second signal during the shutdown (or one re-delivered by a native library) would
+    otherwise end the process by SIGINT instead of with the documented status.
+    """
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``lmds-bench`` console script.
 
@@ -376,6 +390,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except KeyboardInterrupt:
+        _ignore_further_interrupts()
         parser.exit(EXIT_INTERRUPTED, f"lmds-bench {args.command}: interrupted\n")
     except bad_input as exc:
         parser.exit(EXIT_USAGE, f"lmds-bench {args.command}: error: {exc}\n")
