@@ -4,16 +4,20 @@ Subcommands:
     lasa    the LASA handwriting benchmark (protocol lasa-rollouts-v4), no robot
     list    the MuJoCo tasks, their arms and the teacher profiles
     run     one task on one arm: teacher-corrected episodes, then the held-out evaluation
-    suite   every task x arm x teacher over several seeds, in parallel, with a summary
+    suite   the built-in sweep: every task x arm x teacher over seeds, resumable
+    sweep   the runs of a TOML/JSON spec, resumable, on a process pool or Ray
     report  a markdown page with PNG plots from the JSON results in a folder
 
 Bad input (unknown task, arm or teacher, malformed overrides, unreachable geometry) is
-reported before anything runs, with exit status 2, and leaves no result files.
+reported before anything runs, with exit status 2, and leaves no result files. Exit
+status: 0 success, 1 a run failed, 2 bad usage/config/input, 130 interrupted (the first
+Ctrl-C or SIGTERM stops within seconds; worker processes never outlive the command).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -29,6 +33,7 @@ from envs.commands.common import (
     write_outputs,
 )
 from envs.commands.suite import add_suite, summarise_suite
+from envs.commands.sweep import add_sweep
 
 __all__ = ["build_parser", "main", "summarise_suite"]
 
@@ -275,14 +280,17 @@ def build_parser() -> argparse.ArgumentParser:
         prog="lmds-bench",
         description=(
             "Incremental motion learning with Locally Modulated Dynamical Systems (GP-MDS): "
-            "the LASA benchmark and MuJoCo tasks on 7-DoF arms (list, run, suite, report)."
+            "the LASA benchmark and MuJoCo tasks on 7-DoF arms (list, run, suite, sweep, report)."
         ),
+        epilog="Exit status: 0 success, 1 a run failed, 2 bad usage, config or input (one "
+        "line `lmds-bench CMD: error: ...`), 130 interrupted (Ctrl-C or SIGTERM).",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_lasa(sub)
     _add_list(sub)
     _add_run(sub)
     add_suite(sub)
+    add_sweep(sub)
     _add_report(sub)
     return parser
 
@@ -290,14 +298,22 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``lmds-bench`` console script."""
     from envs.exceptions import EnvsError
+    from lmds._parallel import Interrupted, interrupt_handlers
     from lmds.exceptions import LMDSError
 
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
+    args.argv = argv
     try:
-        return int(args.func(args))
+        with interrupt_handlers():
+            return int(args.func(args))
     except (EnvsError, LMDSError) as exc:
         parser.exit(2, f"lmds-bench {args.command}: error: {exc}\n")
+    except KeyboardInterrupt as exc:
+        name = "SIGTERM" if isinstance(exc, Interrupted) and exc.signum == 15 else "SIGINT"
+        print(f"lmds-bench {args.command}: interrupted by {name}", file=sys.stderr, flush=True)
+        return 130
     return 2
 
 

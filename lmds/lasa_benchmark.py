@@ -25,11 +25,13 @@ import dataclasses
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from lmds import lasa
+from lmds._parallel import map_ordered
 from lmds.dynamics import LinearDS
 from lmds.exceptions import InvalidInputError
 from lmds.gpmds import GPMDS
@@ -225,23 +227,26 @@ def run_benchmark(
     jobs = [(n, settings, plots_dir) for n in names]
     out: list[dict[str, Any]] = []
     results: Iterable[list[dict[str, Any]]]
+    pool = None
     if workers <= 1 or len(jobs) <= 1:
         results = map(_worker, jobs)
-        pool = None
     else:
-        import multiprocessing
-
-        pool = multiprocessing.get_context("spawn").Pool(min(workers, len(jobs)))
-        results = pool.imap(_worker, jobs)
+        # Workers ignore SIGINT and die with this process; leaving the loop early (an
+        # exception, Ctrl-C) ends them at once (lmds._parallel).
+        pool = map_ordered(_worker, jobs, min(workers, len(jobs)))
+        results = (res for _, res in pool)
     try:
         for i, res in enumerate(results, 1):
             out.extend(res)
             if progress is not None:
                 progress(i, len(jobs), res)
-    finally:
+    except BaseException:
         if pool is not None:
-            pool.close()
-            pool.join()
+            pool.close()  # ends the workers before the clean-up
+        if plots_dir is not None:  # a plot cut short by the interruption
+            for tmp in Path(plots_dir).glob(".*.png.tmp"):
+                tmp.unlink(missing_ok=True)
+        raise
     return out
 
 

@@ -181,7 +181,7 @@ def test_suite_runs_in_a_process_pool_and_writes_each_run(tmp_path, capsys):
         "--teachers",
         "none",
         "--seeds",
-        "1",
+        "0",
         "--set",
         "eval_starts=[[0.5, 0.1, 0.26]]",
         "--set",
@@ -193,14 +193,14 @@ def test_suite_runs_in_a_process_pool_and_writes_each_run(tmp_path, capsys):
     ]
     assert main(argv) == 0
     text = capsys.readouterr().out
-    assert "reach-obstacle-v1" in text and "wall time" in text
+    assert "reach-obstacle-v1" in text and "2 run(s) in the store, 0 failed" in text
     files = sorted(p.name for p in out.iterdir())
-    assert files == [
-        "reach-obstacle-v1_kuka_none_seed0.json",
-        "reach-obstacle-v1_wam_none_seed0.json",
+    assert [f.rsplit("-", 1)[0] for f in files] == [
+        "reach-obstacle-v1_kuka_none_seed0",
+        "reach-obstacle-v1_wam_none_seed0",
     ]
     doc = json.loads(doc_path.read_text())
-    assert doc["workers"] == 2
+    assert doc["runs"] == 2 and doc["failed"] == 0
     assert [row["arm"] for row in doc["summary"]] == ["kuka", "wam"]
     assert all(row["success_rate"] == 0.0 for row in doc["summary"])
     run_doc = json.loads((out / files[0]).read_text())

@@ -1,7 +1,7 @@
 """The package layout: file sizes and the direction of imports between the layers.
 
 Layers, bottom up: ``lmds`` (never imports envs or the simulators), ``envs.robot``,
-``envs.tasks``, ``envs.teaching``, ``envs.outputs``, then the command line
+``envs.tasks``, ``envs.teaching``, ``envs.outputs``, ``envs.sweep``, then the command line
 (``envs.commands``, ``envs.cli``). A layer imports only from the layers below it (and
 the shared ``envs.exceptions`` / ``envs.versions``). Imports are read with ``ast``,
 including those inside functions and ``TYPE_CHECKING`` blocks.
@@ -24,7 +24,14 @@ _LMDS_OVERSIZE = {"lmds/gpmds.py", "lmds/lasa.py"}
 _PENDING_FILES = {"envs/robot/controller.py": 565}
 _PENDING_CLASSES = {"CartesianVelocityController": 480, "RerunHook": 326}
 
-LAYERS = ("envs.robot", "envs.tasks", "envs.teaching", "envs.outputs", "envs.commands")
+LAYERS = (
+    "envs.robot",
+    "envs.tasks",
+    "envs.teaching",
+    "envs.outputs",
+    "envs.sweep",
+    "envs.commands",
+)
 TOP = ("envs.cli",)
 
 

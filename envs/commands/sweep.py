@@ -1,0 +1,193 @@
+"""``lmds-bench sweep SPEC``, and the part every sweep command shares (``suite`` too)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import shlex
+import signal
+from typing import Any
+
+from envs.commands.common import TASK_EPILOG, eprint, parse_sets
+
+__all__ = ["RUN_OPTIONS_EPILOG", "add_run_options", "add_sweep", "cmd_sweep", "execute_spec"]
+
+RUN_OPTIONS_EPILOG = (
+    "Store: one JSON per run in --out, named <task>_<arm>_<teacher>_seed<N>-<key8>.json, "
+    "written as each run finishes; the key hashes task, arm, teacher, learner, seed, the "
+    "resolved config and the version. Running the same command again computes only what "
+    "is missing (--redo: everything, --retry-failed: the failed runs too). The summary and "
+    "--json are read from the store. Ctrl-C or SIGTERM stops within seconds, keeps every "
+    "finished run and prints the command that resumes. Exit status: 0 success, 1 a run "
+    "failed (error or timeout, recorded in the store), 2 bad usage, config or input (one "
+    "line, nothing run), 130 interrupted."
+)
+
+
+def add_run_options(p: argparse.ArgumentParser, default_out: str | None) -> None:
+    """The options of every sweep command: store, backend, timeout, outputs."""
+    p.add_argument(
+        "--seeds",
+        help="seeds: integers and inclusive ranges, e.g. 0-9,100,200-205",
+    )
+    p.add_argument(
+        "--set",
+        metavar="KEY=VALUE",
+        action="append",
+        default=[],
+        help="override one config value in every run that has the key (repeatable)",
+    )
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        default=default_out,
+        help="the result store, one JSON per run"
+        + (f" (default {default_out})" if default_out else ""),
+    )
+    p.add_argument("--json", metavar="PATH", help="write the summary and every record as JSON")
+    p.add_argument("--backend", default="local", help="local (a process pool, default) or ray")
+    p.add_argument(
+        "--workers", type=int, default=2, help="local processes / local Ray CPUs (default 2)"
+    )
+    p.add_argument(
+        "--address",
+        help="with --backend ray: 'auto' or ray://host:port of a running cluster "
+        "(default: start a local Ray instance)",
+    )
+    p.add_argument("--run-timeout", type=float, metavar="S", help="end a run after S seconds")
+    p.add_argument("--redo", action="store_true", help="compute every run again")
+    p.add_argument(
+        "--retry-failed", action="store_true", help="compute the runs stored as failed again"
+    )
+
+
+def add_sweep(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="the runs of a TOML/JSON spec, resumable, on a process pool or Ray",
+        description=(
+            "Run every combination of a spec's tasks, arms, teachers, learners, seeds and "
+            "grid of config overrides; keys: name, tasks, arms, teachers, learners, "
+            "learner_settings, seeds ('0-9,100'), [overrides], [grid] (key = [values]). "
+            "See docs/sweeps.md. Prints one line per run (a progress bar on a terminal) and "
+            "the summary table."
+        ),
+        epilog=RUN_OPTIONS_EPILOG + " " + TASK_EPILOG,
+    )
+    p.add_argument("spec", metavar="SPEC", help="a .toml or .json spec file")
+    add_run_options(p, None)
+    p.set_defaults(func=cmd_sweep)
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from envs.sweep.spec import load_spec
+
+    spec = load_spec(args.spec)
+    if args.out is None:
+        args.out = f"results/sweeps/{spec.name}"
+    return execute_spec(args, spec)
+
+
+def _resume_command(args: argparse.Namespace) -> str:
+    argv = [a for a in getattr(args, "argv", None) or [] if a not in ("--redo",)]
+    if not argv:
+        return "the same command again"
+    if "--out" not in argv and not any(a.startswith("--out=") for a in argv):
+        argv += ["--out", args.out]
+    return shlex.join(["lmds-bench", *argv])
+
+
+def execute_spec(args: argparse.Namespace, spec: Any, hook: Any = None) -> int:
+    """Plan, check the outputs, run what the store lacks, print the summary from the store.
+
+    Args:
+        args: parsed options of :func:`add_run_options`.
+        spec: the :class:`envs.sweep.spec.SweepSpec`.
+        hook: a run hook; the runs then execute one by one in this process.
+
+    Returns:
+        The exit status: 0, 1 (a run of the plan failed) or 130 (interrupted).
+    """
+    from envs.exceptions import ConfigError
+    from envs.outputs.results import check_writable_file, versions, write_json_atomic
+    from envs.sweep.backends import InlineBackend, make_backend
+    from envs.sweep.runner import run_sweep
+    from envs.sweep.spec import parse_seeds, plan
+    from envs.sweep.store import Store
+    from envs.sweep.summary import format_table, summarise_records
+
+    changes: dict[str, Any] = {}
+    if args.seeds is not None:
+        changes["seeds"] = tuple(parse_seeds(args.seeds))
+    if args.set:
+        changes["overrides"] = {**spec.overrides, **parse_sets(args.set)}
+    spec = dataclasses.replace(spec, **changes)
+    if args.run_timeout is not None and not args.run_timeout > 0:
+        raise ConfigError(f"--run-timeout must be > 0 seconds, got {args.run_timeout}")
+    if args.redo and args.retry_failed:
+        raise ConfigError("--redo already recomputes the failed runs; give one of the two")
+    if args.out is None:
+        raise ConfigError("--out DIR is required")
+    jobs = plan(spec)
+    store = Store(args.out)
+    store.check()
+    if args.json:
+        check_writable_file(args.json, "--json file")
+    if hook is not None:
+        if args.run_timeout is not None:
+            raise ConfigError("--run-timeout needs worker processes; drop it with --rerun")
+        backend: Any = InlineBackend(hook)
+    else:
+        backend = make_backend(
+            args.backend, workers=min(args.workers, max(1, len(jobs))), address=args.address
+        )
+    eprint(
+        f"{spec.name}: {len(spec.seeds)} seed(s), store {args.out}"
+        + (f", run timeout {args.run_timeout:g} s" if args.run_timeout else "")
+    )
+    outcome = run_sweep(
+        jobs,
+        store,
+        backend,
+        redo=args.redo,
+        retry_failed=args.retry_failed,
+        timeout=args.run_timeout,
+        announce=eprint,
+    )
+    if outcome.interrupted is not None:
+        name = signal.Signals(outcome.interrupted).name
+        stored = outcome.skipped + outcome.done
+        eprint(
+            f"interrupted by {name}: {stored} of {outcome.total} run(s) stored in {args.out}, "
+            f"{outcome.total - stored} remain; resume with: {_resume_command(args)}"
+        )
+        return 130
+    records = store.records(jobs, outcome.keys)
+    summary = summarise_records(records)
+    print()
+    print(format_table(summary["summary"]))
+    print(
+        f"{summary['runs']} run(s) in the store, {summary['failed']} failed; this time "
+        f"{outcome.done} computed, {outcome.skipped} skipped, {outcome.wall_s:.1f} s on "
+        f"{backend.name} ({backend.workers} worker(s))"
+    )
+    if args.json:
+        doc = {
+            "spec": dataclasses.asdict(spec),
+            **summary,
+            "results": records,
+            "store": str(args.out),
+            "versions": versions(),
+        }
+        write_json_atomic(args.json, doc)
+        eprint(f"wrote {args.json}")
+    if summary["failed"]:
+        failed = [r for r in records if r["run_status"] != "ok"]
+        for r in failed[:5]:
+            err = r["error"]
+            eprint(
+                f"  failed: {r['task']} {r['arm']} {r['teacher']} seed {r['seed']}: "
+                f"{r['run_status']} {err['type']}: {err['message']}"
+            )
+        return 1
+    return 0

@@ -1,0 +1,39 @@
+"""What a worker runs for one job of a sweep (a module-level function, picklable)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["execute", "trivial"]
+
+
+def execute(job: dict[str, Any], hook: Any = None) -> dict[str, Any]:
+    """Run one job (a :meth:`envs.sweep.spec.Job.to_dict`) and return the result document.
+
+    Args:
+        job: the job's fields.
+        hook: a run hook (only in-process; see :class:`envs.sweep.backends.InlineBackend`).
+
+    Exceptions propagate; the backend turns them into error records.
+    """
+    from envs.teaching.loop import run_task
+
+    kwargs: dict[str, Any] = {}
+    if job.get("learner") is not None:
+        kwargs["learner"] = job["learner"]
+        if job.get("learner_settings"):
+            kwargs["learner_settings"] = job["learner_settings"]
+    return run_task(
+        job["task"],
+        job["arm"],
+        job["seed"],
+        job["teacher"],
+        dict(job["overrides"]),
+        hook=hook,
+        **kwargs,
+    )
+
+
+def trivial(job: dict[str, Any]) -> dict[str, Any]:
+    """A job that does nothing (for measuring the scheduling overhead per run)."""
+    return {"seed": job.get("seed")}
