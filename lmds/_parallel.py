@@ -3,13 +3,14 @@
 One primitive for every process pool of the project (the LASA benchmark here, the
 sweeps of ``envs.sweep``):
 
-- each worker ignores SIGINT (a Ctrl-C in the terminal reaches the whole process group;
-  only the parent decides what stops) and, on Linux, asks the kernel to kill it when its
-  parent dies (``prctl(PR_SET_PDEATHSIG, SIGKILL)``), so no worker survives a driver
-  ended by any signal, SIGKILL included;
+- each worker ignores SIGINT and SIGTERM (a Ctrl-C in the terminal reaches the whole
+  process group; only the parent decides what stops, and ends workers with SIGKILL)
+  and, on Linux, asks the kernel to kill it when its parent dies
+  (``prctl(PR_SET_PDEATHSIG, SIGKILL)``), so no worker survives a driver ended by any
+  signal, SIGKILL included;
 - :class:`WorkerPool` runs picklable calls on persistent spawned workers, one call per
   worker at a time, each with an optional time limit after which that worker is killed
-  and replaced; :meth:`WorkerPool.terminate` ends every worker within about a second;
+  and replaced; :meth:`WorkerPool.terminate` ends every worker at once;
 - :func:`interrupt_handlers` turns the first SIGINT or SIGTERM into :class:`Interrupted`
   in the main thread and ignores the ones that follow while the caller cleans up.
 
@@ -42,6 +43,9 @@ __all__ = [
 ]
 
 _PR_SET_PDEATHSIG = 1
+# Workers leave both to the driver (which ends them with SIGKILL): a Ctrl-C or a SIGTERM
+# sent to the whole process group must not kill a worker in the middle of a call.
+_WORKER_IGNORES = (signal.SIGINT, signal.SIGTERM)
 TRACEBACK_LINES = 12
 
 
@@ -53,14 +57,41 @@ class Interrupted(KeyboardInterrupt):
         self.signum = signum
 
 
+@contextlib.contextmanager
+def _signals_held_for_children() -> Iterator[None]:
+    """Start processes inside this block: they begin life with SIGINT and SIGTERM ignored
+    (ignored dispositions survive fork and exec; :func:`worker_init` keeps them so), so a
+    signal during their start-up cannot kill them. A signal that reaches this process
+    meanwhile is held (blocked) and delivered to the restored handler on exit.
+
+    Dispositions can be changed in the main thread only; elsewhere the children are
+    protected from :func:`worker_init` on.
+    """
+    import threading
+
+    sigs = set(_WORKER_IGNORES)
+    main = threading.current_thread() is threading.main_thread()
+    signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    previous = {s: signal.signal(s, signal.SIG_IGN) for s in sigs} if main else {}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, sigs)
+
+
 def worker_init(parent_pid: int | None = None) -> None:
-    """Prepare a worker process: ignore SIGINT, die with the parent (Linux).
+    """Prepare a worker process: ignore SIGINT and SIGTERM, die with the parent (Linux).
 
     Args:
         parent_pid: the parent's pid; when given and the parent is already gone (it died
             between the fork and this call), the worker exits at once.
     """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for s in _WORKER_IGNORES:
+        signal.signal(s, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _WORKER_IGNORES)
     if sys.platform.startswith("linux"):
         try:
             libc = ctypes.CDLL(None, use_errno=True)
@@ -120,6 +151,7 @@ def _serve(conn: Connection, parent_pid: int) -> None:
         if msg is None:
             return
         tag, fn, arg = msg
+        conn.send((tag, "started", None))  # the time limit counts from here
         try:
             reply = (tag, "ok", fn(arg))
         except Exception as exc:
@@ -139,7 +171,7 @@ class Outcome:
         status: ``"ok"`` (``value`` is the return value), ``"error"`` (``value`` is an
             :func:`error_record`), or ``"timeout"`` (``value`` is an error record too).
         value: see ``status``.
-        wall_s: wall time from dispatch to the answer [s].
+        wall_s: wall time from the start of the call in the worker to the answer [s].
     """
 
     index: int
@@ -152,10 +184,12 @@ class _Worker:
     def __init__(self, ctx: Any) -> None:
         self.conn, child = ctx.Pipe(duplex=True)
         self.proc = ctx.Process(target=_serve, args=(child, os.getpid()), daemon=True)
-        self.proc.start()
+        with _signals_held_for_children():
+            self.proc.start()
         child.close()
         self.task: int | None = None
         self.started = 0.0
+        self.running = False  # the worker has started the call (its clock runs)
 
     def kill(self) -> None:
         with contextlib.suppress(Exception):
@@ -194,14 +228,11 @@ class WorkerPool:
         self.terminate()
 
     def terminate(self) -> None:
-        """End every worker now (SIGTERM, then SIGKILL after 1 s); idempotent."""
+        """End every worker now (SIGKILL: the workers ignore SIGTERM); idempotent."""
         workers, self._workers = self._workers, []
         for w in workers:
             with contextlib.suppress(Exception):
-                w.proc.terminate()
-        deadline = time.monotonic() + 1.0
-        for w in workers:
-            w.proc.join(timeout=max(0.0, deadline - time.monotonic()))
+                w.proc.kill()
         for w in workers:
             w.kill()
 
@@ -233,7 +264,7 @@ class WorkerPool:
                     break
                 w = idle.pop() if idle else self._spawn()
                 w.conn.send((item[0], fn, item[1]))
-                w.task, w.started = item[0], time.monotonic()
+                w.task, w.started, w.running = item[0], time.monotonic(), False
             busy = [w for w in self._workers if w.task is not None]
             if not busy:
                 return
@@ -247,8 +278,9 @@ class WorkerPool:
     def _collect(self, busy: list[_Worker]) -> Iterator[Outcome]:
         now = time.monotonic()
         wait_s = 0.5
-        if self.timeout is not None:
-            wait_s = min(wait_s, max(0.0, min(w.started + self.timeout - now for w in busy)))
+        running = [w for w in busy if w.running]
+        if self.timeout is not None and running:
+            wait_s = min(wait_s, max(0.0, min(w.started + self.timeout - now for w in running)))
         ready = wait([w.conn for w in busy], timeout=wait_s)
         now = time.monotonic()
         for w in busy:
@@ -263,9 +295,12 @@ class WorkerPool:
                     err = RuntimeError(f"worker process died (exit code {code})")
                     yield Outcome(index, "error", error_record(err), wall)
                     continue
+                if status == "started":
+                    w.started, w.running = now, True
+                    continue
                 w.task = None
                 yield Outcome(tag, status, value, wall)
-            elif self.timeout is not None and wall >= self.timeout:
+            elif w.running and self.timeout is not None and wall >= self.timeout:
                 self._replace(w)
                 err = TimeoutError(f"run exceeded the time limit of {self.timeout:g} s")
                 yield Outcome(index, "timeout", error_record(err), wall)

@@ -35,5 +35,11 @@ def execute(job: dict[str, Any], hook: Any = None) -> dict[str, Any]:
 
 
 def trivial(job: dict[str, Any]) -> dict[str, Any]:
-    """A job that does nothing (for measuring the scheduling overhead per run)."""
+    """A job that only waits ``job["overrides"]["sleep_s"]`` seconds (default 0).
+
+    For measuring the scheduling overhead per run and for testing time limits.
+    """
+    import time
+
+    time.sleep(float(job.get("overrides", {}).get("sleep_s", 0.0)))
     return {"seed": job.get("seed")}

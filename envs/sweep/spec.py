@@ -11,7 +11,7 @@ apply to every run, and a grid of overrides whose every combination is a variant
     [overrides]
     max_episodes = 4
     [grid]
-    obstacle_height = [0.25, 0.30]
+    obstacle_top = [0.27, 0.29]
 
 Overrides and grid keys apply to every task whose config has the key; a key that no task
 has is an error. :func:`plan` expands a spec into :class:`Job` s, each with its resolved
