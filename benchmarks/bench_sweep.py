@@ -9,8 +9,9 @@ Measured side by side in one process, each on a fresh store in a temporary folde
    on ``ray`` (a local instance with 2 CPUs; skipped when Ray is not installed). The wall
    time includes starting the workers, as a user sees it.
 2. Scheduling overhead per run: a job that does nothing (``envs.sweep.job.trivial``), run
-   ``--trivial`` times, minus the same for 10 jobs, divided by the difference: dispatch,
-   result transfer and the driver's atomic JSON write of each record.
+   ``--trivial`` times on a backend already started and warmed by 10 such calls, wall time
+   divided by the count: dispatch, result transfer and the driver's atomic JSON write of
+   each record.
 """
 
 from __future__ import annotations
@@ -43,14 +44,35 @@ def _available(name: str) -> bool:
     return True
 
 
-def _sweep(jobs: list[Job], backend: str, workers: int, fn=None) -> float:
+def _sweep(jobs: list[Job], backend: str, workers: int) -> float:
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         be = make_backend(backend, workers=workers)
-        out = run_sweep(jobs, Store(tmp), be, fn=fn, progress=False)
+        out = run_sweep(jobs, Store(tmp), be, progress=False)
         wall = time.perf_counter() - t0
         assert out.done == len(jobs) and out.failed == 0, out
     return wall
+
+
+def _overhead(backend: str, workers: int, n: int) -> tuple[float, float]:
+    """(start-up + 10 warm-up calls [s], per-call overhead [s]) on one backend instance:
+    dispatch, result transfer and the driver's atomic record write, as in run_sweep."""
+    jobs = _trivial_jobs(n)
+    with tempfile.TemporaryDirectory() as tmp:
+        store = Store(tmp)
+        t0 = time.perf_counter()
+        be = make_backend(backend, workers=workers)
+        try:
+            for _ in be.run(trivial, [j.to_dict() for j in jobs[:10]]):
+                pass
+            warm = time.perf_counter() - t0
+            t1 = time.perf_counter()
+            for res in be.run(trivial, [j.to_dict() for j in jobs]):
+                store.write(jobs[res.index], str(res.index).zfill(64), res.status, res.value, 0.0)
+            per_call = (time.perf_counter() - t1) / n
+        finally:
+            be.close()
+    return warm, per_call
 
 
 def _trivial_jobs(n: int) -> list[Job]:
@@ -76,9 +98,7 @@ def main() -> None:
             print(f"{name:<9} skipped: Ray is not installed (pip install 'lmds-bench[ray]')")
             continue
         wall = _sweep(jobs, backend, workers)
-        small = _sweep(_trivial_jobs(10), backend, workers, fn=trivial)
-        large = _sweep(_trivial_jobs(args.trivial), backend, workers, fn=trivial)
-        overhead = (large - small) / (args.trivial - 10)
+        small, overhead = _overhead(backend, workers, args.trivial)
         figures[name] = {
             "runs": len(jobs),
             "wall_s": wall,

@@ -8,7 +8,7 @@ import shlex
 import signal
 from typing import Any
 
-from envs.commands.common import TASK_EPILOG, eprint, parse_sets
+from envs.commands.common import eprint, parse_sets
 
 __all__ = ["RUN_OPTIONS_EPILOG", "add_run_options", "add_sweep", "cmd_sweep", "execute_spec"]
 
@@ -72,7 +72,10 @@ def add_sweep(sub: argparse._SubParsersAction) -> None:
             "See docs/sweeps.md. Prints one line per run (a progress bar on a terminal) and "
             "the summary table."
         ),
-        epilog=RUN_OPTIONS_EPILOG + " " + TASK_EPILOG,
+        epilog=RUN_OPTIONS_EPILOG
+        + " Overrides: --set KEY=VALUE (repeatable; VALUE is JSON: 0.02, true, [0.5, 0.1, "
+        "0.3], or a bare string) adds to the spec's [overrides]; `lmds-bench list --keys` "
+        "prints the keys with defaults.",
     )
     p.add_argument("spec", metavar="SPEC", help="a .toml or .json spec file")
     add_run_options(p, None)
