@@ -4,7 +4,8 @@ Subcommands:
     lasa    the LASA handwriting benchmark (protocol lasa-rollouts-v4), no robot
     list    the MuJoCo tasks, their arms and the teacher profiles
     run     one task on one arm: teacher-corrected episodes, then the held-out evaluation
-    suite   every task x arm x teacher over several seeds, in parallel, with a summary
+    suite   the built-in sweep: every task x arm x teacher over seeds, resumable
+    sweep   the runs of a TOML/JSON spec, resumable, on a process pool or Ray
     report  a markdown page with PNG plots from the JSON results in a folder
 
 Exit status, the same for every subcommand:
@@ -19,6 +20,7 @@ Exit status, the same for every subcommand:
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -37,6 +39,7 @@ from envs.commands.common import (
     write_outputs,
 )
 from envs.commands.suite import add_suite, summarise_suite
+from envs.commands.sweep import add_sweep
 
 __all__ = ["build_parser", "main", "summarise_suite"]
 
@@ -313,7 +316,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="lmds-bench",
         description=(
             "Incremental motion learning with Locally Modulated Dynamical Systems (GP-MDS): "
-            "the LASA benchmark and MuJoCo tasks on 7-DoF arms (list, run, suite, report)."
+            "the LASA benchmark and MuJoCo tasks on 7-DoF arms (list, run, suite, sweep, report)."
         ),
         epilog=EXIT_EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -323,6 +326,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_list(sub)
     _add_run(sub)
     add_suite(sub)
+    add_sweep(sub)
     _add_report(sub)
     return parser
 
@@ -342,18 +346,6 @@ EXIT_USAGE = 2
 """Exit status: bad usage, bad config or bad input; nothing was computed or written."""
 EXIT_INTERRUPTED = 130
 """Exit status: interrupted (Ctrl-C or SIGTERM); finished outputs are kept, none half-written."""
-
-
-def _interrupt_on_sigterm() -> None:
-    """Turn SIGTERM into KeyboardInterrupt, so that it cleans up as Ctrl-C does."""
-    import signal
-    import threading
-
-    def handler(signum: int, frame: Any) -> None:
-        raise KeyboardInterrupt
-
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, handler)
 
 
 def _ignore_further_interrupts() -> None:
@@ -380,18 +372,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     from envs.exceptions import ConfigError, EnvsError
     from envs.exceptions import UnknownNameError as EnvsUnknownName
+    from lmds._parallel import Interrupted, interrupt_handlers
     from lmds.exceptions import InvalidInputError, LMDSError, ModelFormatError
     from lmds.exceptions import UnknownNameError as LmdsUnknownName
 
     bad_input = (ConfigError, EnvsUnknownName, InvalidInputError, LmdsUnknownName, ModelFormatError)
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
-    _interrupt_on_sigterm()
+    args.argv = argv
     try:
-        return int(args.func(args))
-    except KeyboardInterrupt:
+        with interrupt_handlers():
+            return int(args.func(args))
+    except KeyboardInterrupt as exc:
         _ignore_further_interrupts()
-        parser.exit(EXIT_INTERRUPTED, f"lmds-bench {args.command}: interrupted\n")
+        name = "SIGTERM" if isinstance(exc, Interrupted) and exc.signum == 15 else "SIGINT"
+        parser.exit(EXIT_INTERRUPTED, f"lmds-bench {args.command}: interrupted by {name}\n")
     except bad_input as exc:
         parser.exit(EXIT_USAGE, f"lmds-bench {args.command}: error: {exc}\n")
     except (EnvsError, LMDSError) as exc:

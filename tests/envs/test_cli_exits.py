@@ -149,6 +149,7 @@ def test_interrupt_exits_130_and_leaves_no_file(tmp_path, sig):
     stopped = time.perf_counter() - t0
     assert rc == EXIT_INTERRUPTED, rest
     assert "Traceback" not in rest
-    assert rest.strip().splitlines()[-1] == "lmds-bench run: interrupted"
+    name = "SIGTERM" if sig == signal.SIGTERM else "SIGINT"
+    assert rest.strip().splitlines()[-1] == f"lmds-bench run: interrupted by {name}"
     assert stopped < 5.0
     assert list(Path(tmp_path).iterdir()) == []
