@@ -218,6 +218,20 @@ def _versions(docs: Iterable[dict[str, Any]]) -> list[str]:
     return [", ".join(f"{k} {' / '.join(sorted(v))}" for k, v in sorted(seen.items()))]
 
 
+def _drift(docs: Iterable[dict[str, Any]]) -> list[str]:
+    """One warning per distinct version set that is not the lock's (envs.provenance)."""
+    from envs.provenance import drift_warning
+
+    out: list[str] = []
+    for d in docs:
+        v = d.get("versions")
+        if isinstance(v, dict):
+            w = drift_warning({str(k): str(x) for k, x in v.items()})
+            if w and w not in out:
+                out.append(w)
+    return out
+
+
 def _write_text(path: Path, text: str) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(text)
@@ -265,6 +279,8 @@ def make_report(
         )
     )
     md.append("")
+    for w in _drift([*found.runs, *found.lasa]):  # said first, and again under Versions
+        md += [f"> **Warning.** {w}", ""]
     if found.runs:
         md += ["## Task runs", ""]
         p = _plot_success(found.runs, out / "success.png")
@@ -287,8 +303,10 @@ def make_report(
             md += [f"![LASA success per shape]({p.name})", ""]
             md += _lasa_section(doc) + [""]
     versions = _versions([*found.runs, *found.lasa])
-    if versions:
+    drift = _drift([*found.runs, *found.lasa])
+    if versions or drift:
         md += ["## Versions", "", *versions, ""]
+        md += [f"> **Warning.** {w}" for w in drift] + ([""] if drift else [])
     if found.skipped:
         md += ["## Skipped files", ""]
         md += [f"- `{f}`: {why}" for f, why in found.skipped]

@@ -19,12 +19,14 @@ from __future__ import annotations
 
 import json
 import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
+from envs.provenance import drift_warning
 from envs.teaching.loop import run_task
 
 THRESHOLDS = Path(__file__).with_name("regression_thresholds.json")
@@ -78,15 +80,22 @@ def test_thresholds_file_is_consistent():
     assert {("reach-obstacle-v1", "none"), ("polish-v1", "none")} <= baselines
 
 
+DRIFT = drift_warning()
+"""None on the measured set-up (the lock, Python 3.11), else what differs."""
+
+
 @pytest.mark.parametrize("case", _params())
 def test_task_success_meets_the_thresholds(case):
+    if DRIFT:  # the thresholds were measured on the lock: say so beside any failure
+        warnings.warn(DRIFT, UserWarning, stacklevel=1)
     got = measure(case)
     name = _case_id(case)
+    note = f" ({DRIFT})" if DRIFT else ""
     for key in ("success_rate", "evaluation_success_rate"):
         if f"min_{key}" in case:
-            assert got[key] >= case[f"min_{key}"], f"{name}: {key} {got[key]:.2f} fell below"
+            assert got[key] >= case[f"min_{key}"], f"{name}: {key} {got[key]:.2f} fell below{note}"
         if f"max_{key}" in case:
-            assert got[key] <= case[f"max_{key}"], f"{name}: {key} {got[key]:.2f} rose above"
+            assert got[key] <= case[f"max_{key}"], f"{name}: {key} {got[key]:.2f} rose above{note}"
 
 
 if __name__ == "__main__":  # re-measure: python tests/envs/test_regression.py [--all]

@@ -58,3 +58,22 @@ def test_learning_curves_leave_out_rows_constant_everywhere(tmp_path):
     assert (out / "learning_curves.png").read_bytes()[:4] == b"\x89PNG"
     assert _constant([7.0, 7.0]) and _constant([0.0]) and not _constant([0.0, 1e-6])
     assert not _constant([])
+
+
+def test_report_warns_when_results_were_made_off_the_lock(tmp_path):
+    from envs.provenance import locked_versions
+
+    res = tmp_path / "results"
+    res.mkdir()
+    on_lock = _doc("kuka", "perfect", 0, 0.001)
+    locked = locked_versions()
+    on_lock["versions"] = {"mujoco": locked["mujoco"], "python": "3.11.7"}
+    (res / "a.json").write_text(json.dumps(on_lock))
+    md = make_report(res, tmp_path / "out1").read_text()
+    assert "Warning" not in md
+    off = _doc("wam", "perfect", 1, 0.001)
+    off["versions"] = {"mujoco": "3.0.0", "python": "3.11.7"}
+    (res / "b.json").write_text(json.dumps(off))
+    md = make_report(res, tmp_path / "out2").read_text()
+    assert md.count("> **Warning.**") == 2  # at the top and under Versions
+    assert "mujoco" in md.split("> **Warning.**")[1].split("\n")[0]
