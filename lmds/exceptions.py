@@ -24,3 +24,11 @@ class UnknownNameError(LMDSError, KeyError):
 
 class ModelFormatError(LMDSError, ValueError):
     """A saved model file is malformed or of an unsupported format version."""
+
+
+class UnknownLearnerError(UnknownNameError):
+    """A learner name or a learner setting is not one of the valid choices."""
+
+
+class LearnerLoadError(LMDSError):
+    """A learner registered by a third-party distribution cannot be loaded or built."""

@@ -37,6 +37,9 @@ def plot_lasa_shape(name: str, run: Any, out_dir: str | os.PathLike[str]) -> Pat
     motion = lasa.load(name)
     starts = lasa.protocol_starts(name)
     model = run.model
+    method = getattr(run, "learner", "gpmds")
+    n_kept = model.n_points
+    has_inputs = n_kept > 0 and hasattr(model, "X")
     pts = np.concatenate([motion.positions.reshape(-1, 2), starts.positions])
     lo, hi = pts.min(0), pts.max(0)
     pad = 0.15 * (hi - lo).max()
@@ -59,7 +62,7 @@ def plot_lasa_shape(name: str, run: Any, out_dir: str | os.PathLike[str]) -> Pat
         arrowsize=0.7,
     )
     # locality region: where some training input is within the support radius
-    if model.n_points:
+    if has_inputs and hasattr(model, "locality_radius"):
         from scipy.spatial import cKDTree
 
         dmin, _ = cKDTree(model.X).query(G)
@@ -72,25 +75,31 @@ def plot_lasa_shape(name: str, run: Any, out_dir: str | os.PathLike[str]) -> Pat
             linewidths=1.0,
             linestyles="--",
         )
-    ax.add_patch(plt.Circle((0, 0), model.identity_radius, fill=False, color="tab:green", lw=1.0))
+    if hasattr(model, "identity_radius"):
+        ax.add_patch(
+            plt.Circle((0, 0), model.identity_radius, fill=False, color="tab:green", lw=1.0)
+        )
     for d in range(motion.n_demos):
         style = "-" if d in lasa.TRAIN_DEMOS else ":"
         ax.plot(*motion.positions[d].T, style, color="tab:blue", lw=1.2, alpha=0.7)
-    for r, is_id in zip(run.rollouts["gpmds"], starts.is_id, strict=True):
+    for r, is_id in zip(run.rollouts[method], starts.is_id, strict=True):
         color = "tab:orange" if is_id else "tab:red"
         if not r.success:
             color = "black"
         ax.plot(*r.path.T, color=color, lw=0.9)
         ax.plot(*r.path[0], "o", color=color, ms=3)
-    if model.n_points:
+    if has_inputs and hasattr(model, "targets"):
         sc = ax.scatter(
             *model.X.T, c=model.targets[:, 1], cmap="coolwarm", s=6, vmin=-1, vmax=1, zorder=3
         )
         fig.colorbar(sc, ax=ax, shrink=0.7, label="kappa target of kept GP points")
+    elif has_inputs:
+        ax.scatter(*model.X.T, color="tab:purple", s=6, zorder=3, label="kept points")
     ax.plot(0, 0, "k*", ms=10)
-    res = {r.method: r for r in run.results}["gpmds"]
+    res = {r.method: r for r in run.results}[method]
+    label = "GP-MDS" if method == "gpmds" else method
     ax.set_title(
-        f"{name}: GP-MDS, {model.n_points} points kept\nsuccess ID "
+        f"{name}: {label}, {n_kept} points kept\nsuccess ID "
         f"{res.success_rate['id']:.0%}, OOD {res.success_rate['ood']:.0%}; "
         f"MRD {res.mean_reference_distance['id']:.3f} / {res.mean_reference_distance['ood']:.3f}",
         fontsize=9,

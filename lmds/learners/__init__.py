@@ -1,0 +1,52 @@
+"""Incremental learners of dynamical systems: the interface, the registry, the baselines.
+
+- :class:`Learner`: what the incremental loop and the LASA benchmark need
+  (optional capabilities: :class:`SupportsParameters`, :class:`SupportsSave`).
+- :func:`make`, :func:`names`, :func:`describe`: the registry, with third-party
+  learners from the entry-point group ``lmds_bench.learners`` (see
+  :mod:`lmds.learners.registry`).
+- Built-ins: ``gpmds`` (:class:`lmds.GPMDS`), ``gpmds-dense`` (:class:`DenseGPMDS`),
+  ``additive-gp`` (:class:`AdditiveGP`), ``gmr`` (:class:`GMRLearner`), ``none``
+  (:class:`OriginalDS`).
+- :mod:`lmds.learners.stability`: reach fraction and spurious-attractor search.
+
+Every learner receives the same pairs; what it keeps is its own business: GP-MDS
+and ``additive-gp`` keep a pair only when their current model mispredicts it (so a
+correction that repeats what is already learned adds nothing), ``gpmds-dense`` and
+``gmr`` keep every valid pair (their cost grows with the data seen), ``none``
+keeps nothing. ``add_demonstration`` returns the count kept.
+"""
+
+from lmds.learners.additive_gp import AdditiveGP, AdditiveParameters
+from lmds.learners.baselines import DenseGPMDS, OriginalDS
+from lmds.learners.gmr_learner import GMRLearner
+from lmds.learners.protocol import Learner, SupportsParameters, SupportsSave
+from lmds.learners.registry import (
+    BUILTIN_NAMES,
+    ENTRY_POINT_GROUP,
+    LearnerInfo,
+    SettingInfo,
+    describe,
+    make,
+    names,
+    resolve_settings,
+)
+
+__all__ = [
+    "BUILTIN_NAMES",
+    "ENTRY_POINT_GROUP",
+    "AdditiveGP",
+    "AdditiveParameters",
+    "DenseGPMDS",
+    "GMRLearner",
+    "Learner",
+    "LearnerInfo",
+    "OriginalDS",
+    "SettingInfo",
+    "SupportsParameters",
+    "SupportsSave",
+    "describe",
+    "make",
+    "names",
+    "resolve_settings",
+]

@@ -1,0 +1,133 @@
+"""The simple baselines: GP-MDS without data selection, and the original DS alone."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lmds._validation import as_points
+from lmds.dynamics import DynamicalSystem
+from lmds.exceptions import InvalidInputError
+from lmds.gpmds import GPMDS
+
+
+class DenseGPMDS(GPMDS):
+    """GP-MDS keeping every valid pair: no sparse selection (learner ``gpmds-dense``).
+
+    Source: GP-MDS (K. Kronander, S. M. Khansari-Zadeh, A. Billard, "Incremental
+    motion learning with locally modulated dynamical systems", Robotics and
+    Autonomous Systems 70, 2015) with its sparse selection switched off: the
+    ablation that shows what the selection buys in points, time and accuracy.
+
+    It is :class:`lmds.GPMDS` with ``angle_tol = speed_tol = 0``: the in-order
+    selection then keeps every pair whose targets the model does not already
+    predict exactly, which in floating point is every valid pair (pairs with a
+    direction, at least ``min_attractor_distance`` from x*); the targets keep the
+    end-anchored 2-D unwrapping of :meth:`GPMDS.add_demonstration`. The only pairs
+    it can skip are ones the model already predicts to the last bit (in practice,
+    targets exactly 0 beyond the support of every kept point).
+
+    Stability: that of GP-MDS, by construction (no spurious attractor, M == I near
+    x* and far from the data); the cost is N growing with every pair seen, so the
+    O(N^2) appends and O(N) queries grow with the data, not with its novelty.
+
+    Args:
+        original: the original dynamics f.
+        angle_tol, speed_tol: fixed at 0 (accepted so that :meth:`GPMDS.load`
+            can rebuild the model); any other value raises InvalidInputError.
+        **kwargs: the other :class:`lmds.GPMDS` settings.
+    """
+
+    def __init__(
+        self,
+        original: DynamicalSystem,
+        *,
+        lengthscale: float = 0.15,
+        signal_var: float = 1.0,
+        noise_var: float = 0.1,
+        min_attractor_distance: float = 0.05,
+        kappa_floor: float = -0.9,
+        identity_radius: float | None = None,
+        kappa_max: float = 10.0,
+        max_speed: float | None = None,
+        angle_tol: float = 0.0,
+        speed_tol: float | None = 0.0,
+    ) -> None:
+        if angle_tol != 0.0 or speed_tol != 0.0:
+            raise InvalidInputError(
+                "gpmds-dense keeps every pair: angle_tol and speed_tol are fixed at 0, "
+                f"got {angle_tol} and {speed_tol} (use the gpmds learner to select)"
+            )
+        super().__init__(
+            original,
+            lengthscale=lengthscale,
+            signal_var=signal_var,
+            noise_var=noise_var,
+            angle_tol=0.0,
+            speed_tol=0.0,
+            min_attractor_distance=min_attractor_distance,
+            kappa_floor=kappa_floor,
+            identity_radius=identity_radius,
+            kappa_max=kappa_max,
+            max_speed=max_speed,
+        )
+
+
+class OriginalDS:
+    """The original dynamics alone, learning nothing (learner ``none``).
+
+    ``velocity`` is f's; :meth:`add_demonstration` checks its input and keeps no
+    pair. Stability: that of f (for :class:`lmds.LinearDS`, globally asymptotically
+    stable at x*).
+
+    Args:
+        original: the original dynamics f.
+    """
+
+    def __init__(self, original: DynamicalSystem) -> None:
+        if not isinstance(original, DynamicalSystem):
+            raise InvalidInputError(
+                f"original must be an lmds DynamicalSystem, got {type(original).__name__}"
+            )
+        self._f = original
+
+    @property
+    def dim(self) -> int:
+        """State dimension d."""
+        return self._f.dim
+
+    @property
+    def attractor(self) -> np.ndarray:
+        """x*, shape (d,) [u]."""
+        return self._f.attractor
+
+    @property
+    def original(self) -> DynamicalSystem:
+        """The original dynamics f."""
+        return self._f
+
+    @property
+    def n_points(self) -> int:
+        """Always 0."""
+        return 0
+
+    def velocity(self, x: np.ndarray) -> np.ndarray:
+        """f(x), shape (d,) [u/s], at x of shape (d,) [u]."""
+        return self._f.velocity(x)
+
+    def velocity_batch(self, X: np.ndarray) -> np.ndarray:
+        """f(X), shape (N, d) [u/s], at X of shape (N, d) [u]."""
+        return self._f.velocity_batch(X)
+
+    def add_demonstration(self, X: np.ndarray, Xdot: np.ndarray) -> int:
+        """Check the pairs (shapes (N, d), [u] and [u/s]) and keep none: returns 0."""
+        X = as_points(X, self.dim, "X")
+        Xdot = as_points(Xdot, self.dim, "Xdot")
+        if X.shape[0] != Xdot.shape[0]:
+            raise InvalidInputError(
+                "X and Xdot must have the same number of rows, "
+                f"got {X.shape[0]} and {Xdot.shape[0]}"
+            )
+        return 0
+
+    def __repr__(self) -> str:
+        return f"OriginalDS({self._f!r})"
