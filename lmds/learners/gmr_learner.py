@@ -123,7 +123,12 @@ class GMRLearner:
         return len(X)
 
     def _fit(self) -> None:
-        from gmr import GMM
+        try:
+            from gmr import GMM
+        except ImportError as exc:  # an optional dependency
+            raise ImportError(
+                "the gmr learner needs the 'gmr' package (PyPI gmr>=2.0,<3): pip install gmr"
+            ) from exc
 
         Z = self._Z
         d = self._dim
