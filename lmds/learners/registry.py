@@ -358,3 +358,18 @@ def make(name: str, original: DynamicalSystem, **settings: Any) -> Learner:
             f"{type(learner).__name__}, which lacks {', '.join(missing)} of the Learner protocol"
         )
     return learner
+
+
+def format_catalogue() -> str:
+    """Every registered learner, described as by :meth:`LearnerInfo.format` (for ``list``).
+
+    A third-party learner that cannot be loaded is listed with the reason, and
+    does not stop the others.
+    """
+    blocks = []
+    for n in names():
+        try:
+            blocks.append(describe(n).format())
+        except LearnerLoadError as exc:
+            blocks.append(f"{n}: UNAVAILABLE: {exc}")
+    return "\n".join(blocks)

@@ -13,6 +13,7 @@ from lmds.learners import (
     SupportsParameters,
     SupportsSave,
     describe,
+    format_catalogue,
     make,
     names,
     resolve_settings,
@@ -272,6 +273,9 @@ def test_third_party_learner_through_an_entry_point(tmp_path, monkeypatch):
         make("missing", _original())
     with pytest.raises(LearnerLoadError, match=r"lmds_damped_plugin 1\.2\.3.*lacks dim"):
         make("not-a-learner", _original())
+    text = format_catalogue()
+    assert "damped [lmds_damped_plugin 1.2.3]: The original DS slowed down" in text
+    assert "missing: UNAVAILABLE:" in text and "gpmds: GP-MDS" in text
 
 
 def test_learner_names_and_settings_in_lasa_results():
