@@ -138,9 +138,11 @@ def test_gmr_is_deterministic_given_its_seed(demos):
     np.testing.assert_array_equal(fresh.velocity_batch(X), -X)  # no data: f(x)
     out = []
     for seed in (3, 3, 4):
-        m = make("gmr", _original(), n_components=4, seed=seed)
-        for Xd, Vd in demos:
-            m.add_demonstration(Xd, Vd)
+        m = make("gmr", _original(), n_components=4, seed=seed, n_iter=30)
+        Xd, Vd = demos[0]
+        m.add_demonstration(Xd[:100], Vd[:100])
+        m.add_demonstration(Xd[100:], Vd[100:])  # refits on all 200
+        assert m.n_points == 200 and m.n_components == 4
         out.append(m.velocity_batch(X))
     np.testing.assert_array_equal(out[0], out[1])
     assert not np.array_equal(out[0], out[2])
