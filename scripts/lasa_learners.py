@@ -48,6 +48,18 @@ def _table(summaries: dict[str, dict[str, float]]) -> str:
     return "\n".join(lines)
 
 
+def _write(path, shapes, workers, walls, summaries, results) -> None:
+    doc = {
+        "protocol": lasa.PROTOCOL,
+        "shapes": shapes,
+        "workers": workers,
+        "wall_s": walls,
+        "summary": summaries,
+        "results": results,
+    }
+    atomic_write_bytes(path, json.dumps(doc, indent=1).encode())
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--shapes", default="all", help="comma-separated shape names or 'all'")
@@ -69,21 +81,14 @@ def main(argv: list[str] | None = None) -> int:
         all_results[name] = rows
         summaries[name] = summarise(rows)[name]
         print(f"{name}: {len(shapes)} shapes in {walls[name]:.0f} s", file=sys.stderr, flush=True)
+        print(_table({name: summaries[name]}).splitlines()[-1], file=sys.stderr, flush=True)
+        if args.json:  # after each learner, so an interrupted run keeps what it measured
+            _write(args.json, shapes, args.workers, walls, summaries, all_results)
     print(
         f"\n{len(shapes)} LASA shape(s), lasa-rollouts-v4, {args.workers} worker(s); "
         f"total wall time {time.perf_counter() - t_all:.0f} s\n"
     )
     print(_table(summaries))
-    if args.json:
-        doc = {
-            "protocol": lasa.PROTOCOL,
-            "shapes": shapes,
-            "workers": args.workers,
-            "wall_s": walls,
-            "summary": summaries,
-            "results": all_results,
-        }
-        atomic_write_bytes(args.json, json.dumps(doc, indent=1).encode())
     return 0
 
 
