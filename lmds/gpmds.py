@@ -52,6 +52,7 @@ import json
 import math
 import os
 import zipfile
+from tokenize import TokenError
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -850,8 +851,9 @@ def _read_npy(zf: zipfile.ZipFile, name: str, bad: Any) -> Any:
             shape, fortran, dtype = np.lib.format.read_array_header_2_0(fh)
         else:
             raise ValueError(f"unsupported .npy version {version}")
-    except ValueError as exc:
-        raise bad(f"the entry {name!r} has no valid .npy header ({exc})") from exc
+    except (ValueError, SyntaxError, TokenError, TypeError, MemoryError) as exc:
+        # numpy parses the header with ast/tokenize: a corrupted one raises any of these
+        raise bad(f"the entry {name!r} has no valid .npy header ({exc!r})") from exc
     if dtype.hasobject:
         raise bad(f"the entry {name!r} holds Python objects (dtype {dtype}); not read")
     if name == "meta":

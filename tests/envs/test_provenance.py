@@ -90,19 +90,26 @@ def test_the_shipped_lock_pins_every_dependency_for_each_supported_python():
     assert provenance.lock_path().read_text(encoding="utf-8") == text
     if (ROOT / "envs" / "_lock" / "requirements.txt").is_file():  # a checkout
         assert (ROOT / "envs" / "_lock" / "requirements.txt").read_text(encoding="utf-8") == text
-    pyproject = (ROOT / "pyproject.toml").read_text(encoding="utf-8")
-    block = pyproject.split("dependencies = [", 1)[1].split("]", 1)[0]
-    dev = pyproject.split("dev = [", 1)[1].split("]", 1)[0]
-    names = {
-        provenance.normalize(re.match(r'\s*"([A-Za-z0-9._-]+)', line).group(1))
-        for line in (block + "," + dev).replace(",", "\n").splitlines()
-        if line.strip().startswith('"')
-    }
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+    from packaging.requirements import Requirement
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
+    reqs = [
+        Requirement(r) for r in project["dependencies"] + project["optional-dependencies"]["dev"]
+    ]
+    names = {provenance.normalize(r.name) for r in reqs}
     assert {"mujoco", "numpy", "rerun-sdk", "pytest", "ruff"} <= names
     linux = {"sys_platform": "linux", "platform_machine": "x86_64"}
     for py in ("3.10", "3.11", "3.12"):
         pins = provenance.locked_versions(text, python=py, system=linux)
-        assert names <= set(pins), (py, sorted(names - set(pins)))
+        env = {"python_version": py, "python_full_version": f"{py}.0", **linux}
+        wanted = {
+            provenance.normalize(r.name) for r in reqs if r.marker is None or r.marker.evaluate(env)
+        }
+        assert wanted <= set(pins), (py, sorted(wanted - set(pins)))
     # The set the README's figures and the thresholds were measured with.
     measured = provenance.locked_versions(text, python=provenance.MEASURED_PYTHON, system=linux)
     assert {k: measured[k] for k in ("mujoco", "dm-control", "rerun-sdk", "numpy", "mink")} == {
