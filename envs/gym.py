@@ -86,7 +86,7 @@ class LmdsBenchEnv(gymnasium.Env):
         from envs.tasks.env import TaskEnv
         from envs.teaching.teacher import ScriptedTeacher
 
-        built = make_task(task, arm, config)
+        built = make_task(task, arm, config, seed)
         self._env = TaskEnv(built, seed=seed)
         self._np_random = self._env.rng
         dt = self._env.controller.config.control_dt

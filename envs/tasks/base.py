@@ -240,6 +240,8 @@ class Task(ABC):
     Args:
         arm: arm name, one of :attr:`arms`.
         config: the task's frozen config.
+        seed: the run's seed; a task whose geometry is drawn per seed (the v2 tasks)
+            draws it from this, the others ignore it.
 
     Raises:
         UnknownNameError: the arm is not one of :attr:`arms`.
@@ -252,7 +254,7 @@ class Task(ABC):
     arms: ClassVar[tuple[str, ...]] = ARMS
     config_class: ClassVar[type[TaskConfig]]
 
-    def __init__(self, arm: str, config: TaskConfig) -> None:
+    def __init__(self, arm: str, config: TaskConfig, seed: int = 0) -> None:
         if arm not in self.arms:
             raise UnknownNameError(
                 f"unknown arm {arm!r} for task {self.name}; available: {', '.join(self.arms)}"
@@ -264,6 +266,7 @@ class Task(ABC):
             )
         self.arm = arm
         self.config = config
+        self.seed = int(seed)
         self.workspace = WORKSPACES[arm]
         self._build()
         self._validate()

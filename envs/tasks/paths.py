@@ -9,7 +9,34 @@ import numpy.typing as npt
 
 from envs.exceptions import ConfigError
 
-__all__ = ["ReferencePath"]
+__all__ = ["ReferencePath", "densify"]
+
+
+def densify(points: npt.ArrayLike, max_step: float) -> np.ndarray:
+    """Insert evenly spaced points into every segment longer than ``max_step``.
+
+    :meth:`ReferencePath.closest` looks at the path's points, not its segments, so a long
+    segment (a vertical drop onto a target, say) leaves the pure-pursuit aim point where
+    the arm already is. Segments no longer than ``max_step`` are kept as they are (the
+    points of a path that is dense already are returned unchanged).
+
+    Args:
+        points: polyline, shape (K, 3), [m].
+        max_step: the longest segment kept [m], > 0.
+
+    Returns:
+        The polyline with no segment longer than ``max_step``, shape (K', 3), [m].
+    """
+    p = np.asarray(points, dtype=float)
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    if seg.size == 0 or seg.max() <= max_step:
+        return p
+    out = [p[:1]]
+    for i, length in enumerate(seg):
+        n = max(1, math.ceil(length / max_step))
+        w = np.arange(1, n + 1)[:, None] / n
+        out.append(p[i] + w * (p[i + 1] - p[i]))
+    return np.vstack(out)
 
 
 class ReferencePath:

@@ -106,6 +106,18 @@ class PolishConfig(StartBoxConfig):
                 "the pattern must encircle the attractor outside min_attractor_distance "
                 f"({self.min_attractor_distance} m); got semi-axes {self.pattern_semi_axes}"
             )
+        # GP-MDS can only speed f up by kappa_max: where the pattern passes closest to the
+        # spot the original DS is slowest, and the teacher's speed must stay within reach.
+        b = min(self.pattern_semi_axes)
+        needed = self.teacher_speed / min(self.ds_gain * b, self.ds_max_speed)
+        if needed > self.kappa_max:
+            raise ConfigError(
+                f"the pattern cannot be learned: at its minor semi-axis ({b} m) the original "
+                f"DS moves at {min(self.ds_gain * b, self.ds_max_speed):.3f} m/s and the "
+                f"teacher at {self.teacher_speed} m/s, a speed-up of {needed:.2f} > kappa_max "
+                f"({self.kappa_max}); need teacher_speed <= kappa_max * min(ds_gain * b, "
+                "ds_max_speed): a larger pattern, a slower teacher or a larger kappa_max"
+            )
 
 
 def default_config() -> PolishConfig:

@@ -20,7 +20,7 @@ import numpy as np
 from envs.exceptions import ConfigError
 from envs.robot.scene import BoxSpec, SceneConfig, TargetSpec
 from envs.tasks.base import FLANGE_RADIUS, Intent, StartBoxConfig, Task, box_rotation
-from envs.tasks.paths import ReferencePath
+from envs.tasks.paths import ReferencePath, densify
 
 __all__ = ["ReachObstacle", "ReachObstacleConfig", "default_config"]
 
@@ -78,6 +78,10 @@ class ReachObstacleConfig(StartBoxConfig):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"{name} must be a positive finite number, got {v!r}")
+
+
+_MAX_PATH_STEP = 0.002
+"""Longest segment of the intent's polyline [m]."""
 
 
 def default_config() -> ReachObstacleConfig:
@@ -143,35 +147,65 @@ class ReachObstacle(Task):
         c = self.config
         target = np.asarray(c.target, dtype=float)
         start = np.asarray(c.train_start_center, dtype=float)
-        d = target - start
+        if c.obstacle_pos is None:
+            p = start + c.obstacle_fraction * (target - start)
+            pos = np.array([p[0], p[1], c.obstacle_top / 2])
+        else:
+            pos = np.asarray(c.obstacle_pos, dtype=float)
+        self._place(
+            target, start, pos, c.obstacle_top, c.obstacle_half_thickness, c.obstacle_half_width
+        )
+
+    def _place(
+        self,
+        target: np.ndarray,
+        start_center: np.ndarray,
+        pos: np.ndarray,
+        top: float,
+        half_thickness: float,
+        half_width: float,
+    ) -> None:
+        """Set the target and the wall (centre ``pos``, top at ``top`` [m]), turned across
+        the heading from ``start_center`` to ``target``."""
+        d = target - start_center
         heading = math.atan2(d[1], d[0])
         self.target = target
         self.yaw = heading
         self.quat = (math.cos(heading / 2), 0.0, 0.0, math.sin(heading / 2))
-        if c.obstacle_pos is None:
-            p = start + c.obstacle_fraction * d
-            pos = np.array([p[0], p[1], c.obstacle_top / 2])
-        else:
-            pos = np.asarray(c.obstacle_pos, dtype=float)
         self.obstacle_pos = pos
-        half_height = c.obstacle_top - pos[2]
+        half_height = top - pos[2]
         if half_height <= 0:
-            raise ConfigError(
-                f"obstacle_pos z ({pos[2]} m) must be below obstacle_top ({c.obstacle_top} m)"
-            )
-        self.obstacle_half = np.array(
-            [c.obstacle_half_thickness, c.obstacle_half_width, half_height]
-        )
+            raise ConfigError(f"obstacle_pos z ({pos[2]} m) must be below obstacle_top ({top} m)")
+        self.obstacle_half = np.array([half_thickness, half_width, half_height])
         self.obstacle_rot = box_rotation(self.quat)
         self.top = float(pos[2] + self.obstacle_half[2])
 
     def _validate(self) -> None:
         super()._validate()
         self.check_points(self.target, "the target")
+        self._check_target_clearance()
         self.check_points(
             np.array([*self.obstacle_pos[:2], self.top + self.config.intent_clearance]),
             "the intent's highest point (obstacle top + intent_clearance)",
         )
+
+    def _check_target_clearance(self) -> None:
+        """Refuse a target within FLANGE_RADIUS of the wall (the arm cannot reach it).
+
+        The flange and the wrist come down onto the target pointing down; with the target
+        closer to the wall than the flange's size they touch the wall (measured: with the
+        wall at (0.58, -0.10) the target is 3.0 cm from it and both arms are blocked on
+        the way down; at (0.68, 0), 4.6 cm, the KUKA arm is).
+        """
+        local = (self.target - self.obstacle_pos) @ self.obstacle_rot
+        gap = float(np.linalg.norm(np.maximum(np.abs(local) - self.obstacle_half, 0.0)))
+        if gap < FLANGE_RADIUS:
+            raise ConfigError(
+                f"the target {np.round(self.target, 4).tolist()} is {gap * 100:.1f} cm from "
+                f"the wall; it must be at least {FLANGE_RADIUS * 100:.0f} cm clear of it "
+                "(the flange and the wrist come down onto the target and would touch the "
+                "wall): move the wall (obstacle_fraction, obstacle_pos) or the target"
+            )
 
     def obstacle_boxes(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         return [(self.obstacle_pos, self.obstacle_half, self.obstacle_rot)]
@@ -216,7 +250,10 @@ class ReachObstacle(Task):
         z_clear = self.top + c.intent_clearance
         lift = np.maximum(z_clear - line[:, 2], 0.0)
         line[:, 2] += lift * bump
-        return Intent(ReferencePath(line, closed=False))
+        # A wall near the start or the target clamps a ramp to a near-vertical segment;
+        # densified so the pursuit's nearest point moves along it (the default geometry's
+        # path, whose segments are all shorter than 2 mm, is unchanged).
+        return Intent(ReferencePath(densify(line, _MAX_PATH_STEP), closed=False))
 
     def transit_waypoints(self, start: np.ndarray, current: np.ndarray) -> list[np.ndarray]:
         z = max(float(start[2]), float(current[2]), self.top + 0.08)

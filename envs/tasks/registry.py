@@ -16,11 +16,12 @@ from envs.tasks.config import override
 from envs.tasks.lasa_arm import LasaArm
 from envs.tasks.polish import Polish
 from envs.tasks.reach_obstacle import ReachObstacle
+from envs.tasks.reach_obstacle_v2 import ReachObstacleV2
 
 __all__ = ["all_names", "get", "load", "make_task", "register"]
 
 _TASKS: dict[str, type] = {}
-_BUILTIN: tuple[type, ...] = (LasaArm, Polish, ReachObstacle)
+_BUILTIN: tuple[type, ...] = (LasaArm, Polish, ReachObstacle, ReachObstacleV2)
 
 
 def register(name: str) -> Callable[[type], type]:
@@ -63,13 +64,14 @@ def get(name: str) -> type:
         ) from None
 
 
-def make_task(name: str, arm: str | None = None, config: Any = None) -> Any:
+def make_task(name: str, arm: str | None = None, config: Any = None, seed: int = 0) -> Any:
     """A :class:`envs.tasks.base.Task` (no simulation built).
 
     Args:
         name: a registered task name.
         arm: the arm; None for the task's default arm.
         config: None (defaults), a config instance, or a dict of overrides.
+        seed: the run's seed (the v2 tasks draw their geometry from it).
     """
     cls = get(name)
     arm = cls.default_arm if arm is None else arm
@@ -84,7 +86,7 @@ def make_task(name: str, arm: str | None = None, config: Any = None) -> Any:
         raise ConfigError(
             f"config must be None, a dict of overrides or a {cls.config_class.__name__}"
         )
-    return cls(arm, cfg)
+    return cls(arm, cfg, seed=seed)
 
 
 def load(name: str, arm: str | None = None, seed: int = 0, config: Any = None) -> Any:
@@ -104,4 +106,4 @@ def load(name: str, arm: str | None = None, seed: int = 0, config: Any = None) -
         ConfigError: malformed overrides or invalid geometry (unreachable points,
             a start inside an obstacle).
     """
-    return TaskEnv(make_task(name, arm, config), seed=seed)
+    return TaskEnv(make_task(name, arm, config, seed), seed=seed)

@@ -8,7 +8,8 @@
    the arm, the scripted teacher corrects it (:mod:`envs.teaching.teacher`), and the corrections
    go into ``GPMDS.add_demonstration``: ``learning="online"`` when each correction ends
    (during the episode), ``"episode"`` after the episode. The loop stops after the first
-   episode that succeeds with no intervention, or after ``max_episodes``.
+   episode that succeeds with no intervention, or with only corrections the learner could
+   not absorb (:func:`converged_episode`), or after ``max_episodes``.
 3. Evaluation without the teacher from the task's deterministic held-out starts.
 
 One ``np.random.Generator`` per run (from the seed, owned by the environment) draws the
@@ -32,9 +33,13 @@ from envs.teaching.hooks import NullHook, RunHook, StepRecord
 from envs.teaching.teacher import ScriptedTeacher
 from envs.versions import versions
 
-__all__ = ["run_task"]
+__all__ = ["SOLVED_EVALUATION_RATE", "converged_episode", "run_task"]
 
 Progress = Callable[[str], None]
+
+SOLVED_EVALUATION_RATE = 0.8
+"""A converged run counts as ``solved`` when at least this fraction of the held-out
+evaluation episodes succeed."""
 
 
 def _json_number(v: Any) -> Any:
@@ -60,13 +65,16 @@ class _Run:
         self.sim = {"train": 0.0, "eval": 0.0}
         self.transit_s = 0.0
         self.region = env.task.region()
+        self.unabsorbed = 0  # corrections of the current episode that added no point
 
     def _learn(self, episode: int, corrections: list[Any]) -> int:
         kept = 0
         for c in corrections:
             t0 = time.perf_counter()
-            kept += int(self.policy.add_demonstration(c.X, c.Xdot))
+            n = int(self.policy.add_demonstration(c.X, c.Xdot))
             self.learn_s += time.perf_counter() - t0
+            kept += n
+            self.unabsorbed += n == 0
             self.hook.learning_update(episode, self.policy, self.region)
         return kept
 
@@ -79,6 +87,7 @@ class _Run:
         t1 = time.perf_counter()
         self.transit_s += t1 - t0
         hook.episode_start(index, phase, env.data)
+        self.unabsorbed = 0
         kept = 0
         contact = False
         steps = 0
@@ -136,6 +145,7 @@ class _Run:
             "steps": steps,
             "contact": contact,
             "interventions": len(corrections),
+            "unabsorbed_corrections": self.unabsorbed,
             "correction_time_s": float(sum(c.duration for c in corrections)),
             "correction_pairs": int(sum(len(c.X) for c in corrections)),
             "points_added": kept,
@@ -148,10 +158,32 @@ class _Run:
         return summary
 
 
+def converged_episode(summary: dict[str, Any]) -> bool:
+    """Whether a training episode ends the loop: it succeeded and left the model unchanged.
+
+    That is, it had no intervention, or only corrections the learner could not absorb
+    (each added no point: they repeat what the model already does, or lie within r0 of
+    the attractor, where GP-MDS keeps no data). Such corrections would recur in every
+    later episode without changing anything, so they do not hold the loop back; they are
+    counted in ``unabsorbed_corrections``.
+
+    Args:
+        summary: one training episode's summary (``success``, ``interventions``,
+            ``unabsorbed_corrections``).
+    """
+    return bool(summary["success"]) and (
+        summary["interventions"] == summary["unabsorbed_corrections"]
+    )
+
+
 def _outcome(s: dict[str, Any]) -> str:
     if not s["success"]:
         return f"fail ({s['failure']})"
-    return "success with the teacher's help" if s["interventions"] else "success on its own"
+    if s["interventions"] > s["unabsorbed_corrections"]:
+        return "success with the teacher's help"
+    if s["interventions"]:
+        return "success; the corrections added nothing the model could learn"
+    return "success on its own"
 
 
 def run_task(
@@ -178,8 +210,13 @@ def run_task(
         progress: called with one line of text per episode.
 
     Returns:
-        A JSON-able dict: task, arm, seed, teacher, config (resolved), success,
-        episodes_to_success, correction_time_s, points_kept, metrics,
+        A JSON-able dict: task, arm, seed, teacher, config (resolved), geometry (the
+        task's geometry; for the v2 tasks the one drawn from the seed), success,
+        converged (the loop reached an episode that succeeded and left the model
+        unchanged, :func:`converged_episode`; ``success`` is the same flag), solved
+        (converged and at least :data:`SOLVED_EVALUATION_RATE` of the held-out
+        evaluation succeeded), episodes_to_success, unabsorbed_corrections (training
+        corrections that added no point), correction_time_s, points_kept, metrics,
         evaluation_success_rate, episodes, evaluation, timings, versions.
 
     Raises:
@@ -195,7 +232,7 @@ def run_task(
             import dataclasses
 
             config = dataclasses.replace(config, max_episodes=episodes)
-    task = make_task(name, arm, config)
+    task = make_task(name, arm, config, seed)
     env = TaskEnv(task, seed=seed)
     teach = ScriptedTeacher(teacher, task.config, env.rng, env.controller.config.control_dt)
     policy = task.make_policy()
@@ -248,7 +285,7 @@ def _run_loop(
             f"{s['interventions']} correction(s) {s['correction_time_s']:.1f} s, "
             f"{s['points_total']} points"
         )
-        if s["success"] and s["interventions"] == 0:
+        if converged_episode(s):
             to_success = k + 1
             break
 
@@ -288,14 +325,19 @@ def _run_loop(
         "real_time_factor_train": run.sim["train"] / max(run.wall["train"], 1e-9),
         "real_time_factor_eval": run.sim["eval"] / max(run.wall["eval"], 1e-9),
     }
+    converged = to_success is not None
     result = {
         "task": task.name,
         "arm": task.arm,
         "seed": int(seed),
         "teacher": teacher,
         "config": cfg,
-        "success": to_success is not None,
+        "geometry": task.geometry(),
+        "success": converged,
+        "converged": converged,
+        "solved": converged and eval_rate >= SOLVED_EVALUATION_RATE,
         "episodes_to_success": to_success,
+        "unabsorbed_corrections": int(sum(e["unabsorbed_corrections"] for e in episodes_out)),
         "correction_time_s": float(sum(e["correction_time_s"] for e in episodes_out)),
         "points_kept": int(policy.n_points),
         "metrics": metrics,
