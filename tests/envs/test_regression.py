@@ -8,7 +8,9 @@ The cases, their thresholds and the rates measured when they were set are kept i
   ``min_evaluation_success_rate``: mean over the seeds of the held-out evaluation success
   rate, for the teacher-corrected cases;
 - ``max_success_rate`` / ``max_evaluation_success_rate`` for the baselines (the original
-  DS with the ``none`` teacher must keep failing reach-obstacle and polish).
+  DS with the ``none`` teacher must keep failing reach-obstacle and polish);
+- ``min_solved_rate`` / ``max_solved_rate``: fraction of seeds whose run is ``solved``
+  (converged and the held-out evaluation passed), used by the v2 cases.
 
 Cases marked ``"slow": true`` run with ``-m slow``. To re-measure the rates after a
 deliberate change: ``python tests/envs/test_regression.py [--all]`` rewrites the
@@ -50,6 +52,7 @@ def measure(case: dict[str, Any]) -> dict[str, Any]:
     ets = [r["episodes_to_success"] for r in results if r["episodes_to_success"] is not None]
     return {
         "success_rate": float(np.mean([r["success"] for r in results])),
+        "solved_rate": float(np.mean([r["solved"] for r in results])),
         "evaluation_success_rate": float(np.mean([r["evaluation_success_rate"] for r in results])),
         "episodes_to_success_mean": float(np.mean(ets)) if ets else None,
     }
@@ -82,7 +85,7 @@ def test_thresholds_file_is_consistent():
 def test_task_success_meets_the_thresholds(case):
     got = measure(case)
     name = _case_id(case)
-    for key in ("success_rate", "evaluation_success_rate"):
+    for key in ("success_rate", "evaluation_success_rate", "solved_rate"):
         if f"min_{key}" in case:
             assert got[key] >= case[f"min_{key}"], f"{name}: {key} {got[key]:.2f} fell below"
         if f"max_{key}" in case:
