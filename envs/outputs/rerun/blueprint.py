@@ -42,15 +42,50 @@ EPISODE_GROUPS = (
 """Tabs of the per-episode numbers: (title with the unit, ``episodes/<group>``)."""
 
 
-def camera(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Eye position and look target [m] framing the task region ``[lo, hi]`` from the
-    front-right and above (the arm, at the world origin, stays behind it in view)."""
+def camera(
+    lo: np.ndarray,
+    hi: np.ndarray,
+    normal: np.ndarray | None = None,
+    base: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eye position, look target [m] and up vector framing the task region ``[lo, hi]``.
+
+    Without ``normal``: from the front-right and above (the arm, at the world origin,
+    stays behind the region in view). With ``normal`` (3,), the normal of the plane the
+    task draws in (lasa-arm-v1: ``plane_u x plane_v``): nearly face-on, from the side of
+    the plane away from the arm's ``base`` (default the world origin), tilted a little
+    sideways and from above so the arm behind the plane stays in context.
+    """
     lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
     centre = 0.5 * (lo + hi)
-    diag = float(np.linalg.norm(hi - lo))
-    direction = np.array([1.0, -0.55, 0.85])
+    up = np.array([0.0, 0.0, 1.0])
+    if normal is None:
+        diag = float(np.linalg.norm(hi - lo))
+        direction = np.array([1.0, -0.55, 0.85])
+        direction /= np.linalg.norm(direction)
+        return centre + 1.25 * max(diag, 0.05) * direction, centre, up
+    n = np.asarray(normal, dtype=float).reshape(3)
+    n = n / max(float(np.linalg.norm(n)), 1e-12)
+    origin = np.zeros(3) if base is None else np.asarray(base, dtype=float)
+    if float(n @ (centre - origin)) < 0.0:
+        n = -n  # look from the side away from the arm, which stays behind the plane
+    if abs(float(n @ up)) > 0.9:  # a (nearly) horizontal plane: "up" along the world x
+        up = np.array([1.0, 0.0, 0.0])
+    side = np.cross(up, n)
+    side /= np.linalg.norm(side)
+    lift = np.cross(n, side)
+    direction = n + FACE_ON_TILT[0] * side + FACE_ON_TILT[1] * lift
     direction /= np.linalg.norm(direction)
-    return centre + 1.25 * max(diag, 0.05) * direction, centre
+    # the region's extent in the plane sets the distance
+    ext = np.abs(hi - lo)
+    span = float(np.linalg.norm(ext - np.abs(n) * (ext @ np.abs(n))))
+    return centre + FACE_ON_DISTANCE * max(span, 0.05) * direction, centre, up
+
+
+FACE_ON_TILT = (0.5, 0.05)
+"""Sideways and upward tilt of a face-on camera (fractions of the plane normal)."""
+FACE_ON_DISTANCE = 1.15
+"""Eye distance of a face-on camera, in units of the region's in-plane diagonal."""
 
 
 def _full_range(timeline: str) -> Any:
@@ -75,6 +110,7 @@ def task_blueprint(
     geometry: SceneGeometry,
     region: tuple[np.ndarray, np.ndarray] | None = None,
     floor_z: float | None = None,
+    plane_normal: np.ndarray | None = None,
 ) -> Any:
     """The default layout of a task recording.
 
@@ -83,7 +119,8 @@ def task_blueprint(
     (``run/legend``). Right: the run summary (``run/summary``, info and result as
     markdown), the per-step time series (one unit per tab), the per-episode numbers (one
     unit per tab) and the text log. The ground grid lies at ``floor_z`` [m] (the floor
-    under the table), not at the table top.
+    under the table), not at the table top. ``plane_normal`` (3,): the task draws in a
+    plane with this normal, which the 3-D view then faces (:func:`camera`).
     """
     import rerun as rr
     import rerun.blueprint as rrb
@@ -105,8 +142,8 @@ def task_blueprint(
     )
     eye = None
     if region is not None:
-        position, target = camera(*region)
-        eye = rrb.EyeControls3D(position=position, look_target=target, eye_up=[0.0, 0.0, 1.0])
+        position, target, up = camera(*region, normal=plane_normal)
+        eye = rrb.EyeControls3D(position=position, look_target=target, eye_up=up)
 
     def view3d(name: str, contents: list[str]) -> Any:
         return rrb.Spatial3DView(

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from envs.outputs.rerun.geometry import near
 from envs.outputs.rerun.recording import (
     ATTRACTOR_COLOR,
     GREY,
@@ -20,6 +21,7 @@ from envs.outputs.rerun.recording import (
     STREAMLINE_COLOR,
     angle_colors,
     angle_range,
+    clipped,
     kappa_colors,
     kappa_range,
     rotation_angle,
@@ -140,6 +142,8 @@ class FieldLogger:
         self.streamlines = streamlines
         self.max_spheres = max_spheres
         self.slice_axis = slice_axis
+        self.labelled: list[np.ndarray] = []
+        """Positions [m] of labels already in the scene: x* is labelled only elsewhere."""
 
     def log(
         self, rec: rr.RecordingStream, model: GPMDS, region: tuple[np.ndarray, np.ndarray]
@@ -148,7 +152,9 @@ class FieldLogger:
 
         Returns what a legend states: ``slice`` (e.g. ``"z = 0.200 m"``), ``kappa_range``
         and ``angle_range`` [rad] (the colour ranges, fitted to this update's data),
-        ``kappa_span`` and ``angle_max`` (the data's extremes) and ``n_points``.
+        ``kappa_span`` and ``angle_max`` (the data's extremes), ``kappa_clipped`` and
+        ``angle_clipped`` (how many GP points lie beyond the colour ranges and are drawn
+        in the end colours) and ``n_points``.
         """
         import rerun as rr
 
@@ -267,9 +273,12 @@ class FieldLogger:
                 if lines
                 else rr.Clear(recursive=False),
             )
+        x_star = np.asarray(model.attractor, dtype=float)
+        # one label per place: the target site at x* (if any) already names it
+        labels = None if near(x_star, self.labelled) else ["x*"]
         rec.log(
             "world/field/attractor",
-            rr.Points3D([model.attractor], colors=[ATTRACTOR_COLOR], radii=0.008, labels=["x*"]),
+            rr.Points3D([x_star], colors=[ATTRACTOR_COLOR], radii=0.008, labels=labels),
         )
         return {
             "slice": f"{AXES[axis]} = {level:.3f} m",
@@ -277,5 +286,7 @@ class FieldLogger:
             "angle_range": a_range,
             "kappa_span": (float(kap_t.min()), float(kap_t.max())) if len(X) else None,
             "angle_max": float(ang_t.max()) if len(X) else None,
+            "kappa_clipped": clipped(kap_t, k_range),
+            "angle_clipped": clipped(ang_t, a_range),
             "n_points": len(X),
         }

@@ -19,7 +19,7 @@ if TYPE_CHECKING:
     import mujoco
     import rerun as rr
 
-__all__ = ["SceneGeometry", "geom_archetype", "log_task_geometry"]
+__all__ = ["LABEL_GAP", "SceneGeometry", "geom_archetype", "log_task_geometry", "near"]
 
 
 def geom_archetype(
@@ -93,9 +93,15 @@ def body_paths(model: mujoco.MjModel, bodies: Sequence[int]) -> dict[int, str]:
 
 
 class SceneGeometry:
-    """Bodies and geoms of a model as logged: paths, which bodies move, which geoms collide."""
+    """Bodies and geoms of a model as logged: paths, which bodies move, which geoms collide.
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    ``moving_alpha`` (0-1, None: as in the model) sets the opacity of the moving bodies'
+    geoms (the arm), so that what the arm's wrist would hide stays visible through it.
+    """
+
+    def __init__(
+        self, model: mujoco.MjModel, data: mujoco.MjData, moving_alpha: float | None = None
+    ) -> None:
         import mujoco
 
         self.model = model
@@ -121,6 +127,8 @@ class SceneGeometry:
                 rgba = model.mat_rgba[model.geom_matid[g]].copy()
             if rgba[3] == 0:
                 continue
+            if moving_alpha is not None and b != 0 and model.body_weldid[b] != 0:
+                rgba[3] = min(float(rgba[3]), float(moving_alpha))
             arche = geom_archetype(
                 int(model.geom_type[g]),
                 model.geom_size[g],
@@ -148,6 +156,13 @@ class SceneGeometry:
             self.geoms.append((path, arche))
             if b != 0:
                 (self.collision_paths if collides else self.visual_paths).append(path)
+        self.labelled: list[np.ndarray] = [
+            np.array(model.site_pos[s], dtype=float)
+            for s in range(model.nsite)
+            if model.site_bodyid[s] == 0
+        ]
+        """Positions [m] (3,) of the labelled target sites (world sites), so that other
+        labels at the same place can be left out."""
         self.floor_z: float | None = min(lows) if lows else None
         """Lowest point of the world's geoms [m] (the floor under the table), or None."""
         # only hide collision geoms of bodies drawn with visual geoms as well
@@ -187,13 +202,27 @@ class SceneGeometry:
             )
 
 
-def log_task_geometry(rec: rr.RecordingStream, info: dict[str, Any]) -> None:
+LABEL_GAP = 0.01
+"""Labels closer than this [m] to one already drawn are left out (one label per place)."""
+
+
+def near(p: np.ndarray, labelled: Sequence[np.ndarray], gap: float = LABEL_GAP) -> bool:
+    """True when point ``p`` (3,) [m] lies within ``gap`` of one of ``labelled``."""
+    return any(float(np.linalg.norm(np.asarray(p) - q)) < gap for q in labelled)
+
+
+def log_task_geometry(
+    rec: rr.RecordingStream, info: dict[str, Any], labelled: list[np.ndarray] | None = None
+) -> None:
     """Point sets in ``info`` (top level and ``info['geometry']``) as task geometry.
 
     ``region`` ([lo, hi]) becomes a wireframe box; a point (3,) a point; a list of
     points (N, 3) a line strip; a list of such lists (M, N, 3) M strips. Other values
-    (obstacles, surface) are skipped: the scene's geoms show them.
+    (obstacles, surface) are skipped: the scene's geoms show them. A point is labelled
+    with its key unless a label of ``labelled`` (positions (3,) [m], e.g. the target
+    sites) sits at the same place; the labelled points are appended to ``labelled``.
     """
+    labelled = [] if labelled is None else labelled
     import rerun as rr
 
     sources = [info]
@@ -219,7 +248,11 @@ def log_task_geometry(rec: rr.RecordingStream, info: dict[str, Any]) -> None:
                     show_labels=False,
                 )
             elif arr.shape == (3,):
-                arche = rr.Points3D([arr], radii=0.01, labels=[key])
+                if near(arr, labelled):
+                    arche = rr.Points3D([arr], radii=0.01)
+                else:
+                    arche = rr.Points3D([arr], radii=0.01, labels=[key])
+                    labelled.append(arr)
             elif arr.ndim == 2 and arr.shape[1] == 3 and len(arr) >= 2:
                 arche = rr.LineStrips3D([arr], radii=0.002, labels=[key], show_labels=False)
             elif arr.ndim == 3 and arr.shape[2] == 3 and arr.shape[1] >= 2:

@@ -37,7 +37,10 @@ if TYPE_CHECKING:
     from envs.teaching.hooks import StepRecord
     from lmds.gpmds import GPMDS
 
-__all__ = ["RerunHook"]
+__all__ = ["ARM_ALPHA", "RerunHook"]
+
+ARM_ALPHA = 0.45
+"""Opacity of the arm in the recording of a task that draws in a plane (lasa-arm-v1)."""
 
 
 class RerunHook:
@@ -176,16 +179,23 @@ class RerunHook:
             raise RuntimeError("RerunHook.run_start() called twice; use one hook per run")
         self._file = AtomicRecording(self.path, f"{task} / {arm}")
         rec = self.rec
-        geometry = SceneGeometry(model, data)
+        normal = _plane_normal(info)
+        # a task drawing in a plane: the arm's wrist sits on the plane, so draw the arm
+        # translucent there (the view faces the plane)
+        geometry = SceneGeometry(model, data, moving_alpha=None if normal is None else ARM_ALPHA)
         self._geometry = geometry
         self._buf = StepBuffer(self.flush_rows, len(geometry.moving))
         region = _region(info)
         rec.send_blueprint(
-            task_blueprint(geometry, region, geometry.floor_z), make_active=True, make_default=True
+            task_blueprint(geometry, region, geometry.floor_z, normal),
+            make_active=True,
+            make_default=True,
         )
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         geometry.log_static(rec)
-        log_task_geometry(rec, info)
+        labelled = list(geometry.labelled)
+        log_task_geometry(rec, info, labelled)
+        self._field.labelled = labelled
         self._title = f"{task} on {arm}"
         self._info = info
         _log_documents(rec, self._title, info)
@@ -361,6 +371,24 @@ def _region(info: dict[str, Any]) -> tuple[np.ndarray, np.ndarray] | None:
     if arr.shape != (2, 3) or not np.all(np.isfinite(arr)):
         return None
     return np.minimum(arr[0], arr[1]), np.maximum(arr[0], arr[1])
+
+
+def _plane_normal(info: dict[str, Any]) -> np.ndarray | None:
+    """The normal (3,) of the plane a task draws in, ``plane_u x plane_v`` of its config
+    (lasa-arm-v1), or None."""
+    cfg = info.get("config")
+    if not isinstance(cfg, dict):
+        return None
+    try:
+        u = np.asarray(cfg["plane_u"], dtype=float)
+        v = np.asarray(cfg["plane_v"], dtype=float)
+    except (KeyError, TypeError, ValueError):
+        return None
+    if u.shape != (3,) or v.shape != (3,):
+        return None
+    n = np.cross(u, v)
+    norm = float(np.linalg.norm(n))
+    return n / norm if np.isfinite(norm) and norm > 1e-9 else None
 
 
 def _strips(

@@ -320,7 +320,8 @@ def _log_lasa_summary(
         + ", ".join(f"{m} `{hex_color(BAR_COLORS.get(m, (200, 120, 60)))}`" for m in methods)
         + f" side by side per shape; shapes at x = {positions}.",
         "**Field tab:** arrows g(x) by kappa (coolwarm, blue = slower, white = 0, red = "
-        f"faster; range fitted per shape, symmetric about 0), thin grey "
+        "faster; per shape, white at 0, the ends at the 2nd and 98th percentiles of "
+        "kappa, values beyond clipped to the end colours), thin grey "
         f"`{hex_color(IDENTITY_ARROW)}` arrows M = I; GP points by kappa on the same scale; "
         f"streamlines light grey; locality boundary violet `{hex_color(LOCALITY_COLOR)}`; "
         f"M = I ball green `{hex_color(IDENTITY_COLOR)}`; x* yellow.",
@@ -329,7 +330,7 @@ def _log_lasa_summary(
         f"OOD starts teal `{hex_color(ROLLOUT_COLORS['ood'])}`, failed magenta "
         f"`{hex_color(ROLLOUT_COLORS['failed'])}`. **Linear tab:** the linear DS's rollouts "
         "grey. **Rotation tab:** GP points by |theta|, viridis from 0 (purple) to the "
-        "shape's largest angle (yellow).",
+        "98th percentile of the shape's angles (yellow; larger angles clipped).",
     ]
     rec.log(
         "summary/legend",

@@ -116,25 +116,51 @@ def colors(values: np.ndarray, vmin: float, vmax: float, cmap: str) -> np.ndarra
     return (matplotlib.colormaps[cmap](t) * 255).round().astype(np.uint8)
 
 
+RANGE_PERCENTILES = (2.0, 98.0)
+"""The colour ranges span these percentiles of the data; values beyond are clipped, so a
+few extreme values do not wash the rest out."""
+
+
 def kappa_range(kappa: np.ndarray) -> tuple[float, float]:
-    """A colour range for kappa values, symmetric about 0 (white = no speed change):
-    [-m, m] with m = max |kappa| (at least 0.1)."""
-    k = np.asarray(kappa, dtype=float)
+    """A colour range for kappa values (white = 0, no speed change): [lo, hi] with lo
+    the 2nd percentile (at most -0.1) and hi the 98th (at least 0.1) of the finite
+    values (:data:`RANGE_PERCENTILES`). Values beyond are clipped to the end colours.
+    Each side of 0 is scaled on its own (:func:`kappa_colors`), so a long tail of
+    speed-ups does not wash out the slow-downs."""
+    k = np.asarray(kappa, dtype=float).ravel()
     k = k[np.isfinite(k)]
-    m = max(float(np.abs(k).max()) if k.size else 0.0, _KAPPA_MIN_SPAN)
-    return -m, m
+    lo, hi = (float(q) for q in np.percentile(k, RANGE_PERCENTILES)) if k.size else (0.0, 0.0)
+    return min(lo, -_KAPPA_MIN_SPAN), max(hi, _KAPPA_MIN_SPAN)
 
 
 def angle_range(angle: np.ndarray) -> tuple[float, float]:
-    """A colour range for rotation angles [rad]: [0, max angle] (at least 0.1 rad)."""
-    a = np.asarray(angle, dtype=float)
+    """A colour range for rotation angles [rad]: [0, a] with a the 98th percentile of the
+    angles (:data:`RANGE_PERCENTILES`), at least 0.1 rad. Larger angles are clipped."""
+    a = np.asarray(angle, dtype=float).ravel()
     a = a[np.isfinite(a)]
-    return 0.0, max(float(a.max()) if a.size else 0.0, _ANGLE_MIN_SPAN)
+    top = float(np.percentile(a, RANGE_PERCENTILES[1])) if a.size else 0.0
+    return 0.0, max(top, _ANGLE_MIN_SPAN)
+
+
+def clipped(values: np.ndarray, vrange: tuple[float, float]) -> int:
+    """How many finite ``values`` lie outside ``vrange`` (drawn in the end colours)."""
+    v = np.asarray(values, dtype=float).ravel()
+    v = v[np.isfinite(v)]
+    return int(np.count_nonzero((v < vrange[0]) | (v > vrange[1])))
 
 
 def kappa_colors(kappa: np.ndarray, vrange: tuple[float, float] | None = None) -> np.ndarray:
-    """RGBA (N, 4) of kappa (N,) on ``coolwarm`` over ``vrange`` (default :func:`kappa_range`)."""
-    return colors(kappa, *(vrange or kappa_range(kappa)), KAPPA_CMAP)
+    """RGBA (N, 4) of kappa (N,) on ``coolwarm``: white at 0, full blue at ``vrange[0]``
+    (< 0), full red at ``vrange[1]`` (> 0), each side linear (a diverging scale centred on
+    0); default range :func:`kappa_range`. Values beyond the range get the end colours."""
+    import matplotlib
+
+    lo, hi = vrange or kappa_range(kappa)
+    lo, hi = min(float(lo), -1e-12), max(float(hi), 1e-12)
+    k = np.asarray(kappa, dtype=float)
+    t = np.where(k < 0.0, 0.5 - 0.5 * k / lo, 0.5 + 0.5 * k / hi)
+    t = np.clip(np.nan_to_num(t, nan=0.5), 0.0, 1.0)
+    return (matplotlib.colormaps[KAPPA_CMAP](t) * 255).round().astype(np.uint8)
 
 
 def angle_colors(angle: np.ndarray, vrange: tuple[float, float] | None = None) -> np.ndarray:

@@ -16,7 +16,14 @@ from envs.outputs.rerun.recording import (
     hex_color,
 )
 
-__all__ = ["fmt", "legend_markdown", "metric_group", "summary_markdown"]
+__all__ = [
+    "HEADLINE",
+    "fmt",
+    "headline_table",
+    "legend_markdown",
+    "metric_group",
+    "summary_markdown",
+]
 
 _COUNTS = ("points", "interventions", "correction_pairs", "corrections", "cycles", "good_cycles")
 
@@ -65,22 +72,33 @@ def legend_markdown(field: dict[str, Any] | None) -> str:
         return "\n\n".join(lines)
     k0, k1 = field["kappa_range"]
     a0, a1 = field["angle_range"]
+    n = field["n_points"]
     span = field.get("kappa_span")
-    data = f" (data {span[0]:.2f} to {span[1]:.2f})" if span else ""
+    data = f"; data {span[0]:.2f} to {span[1]:.2f}" if span else ""
     amax = field.get("angle_max")
-    adata = f" (data max {amax:.2f} rad)" if amax is not None else ""
+    adata = f"; data max {amax:.2f} rad" if amax is not None else ""
     lines += [
         f"**Field g(x) = M(x) f(x)** on the slice {field['slice']}. Arrows and GP points by "
         f"kappa (speed change): coolwarm from blue = {k0:.2f} (slower) through white = 0 to "
-        f"red = {k1:.2f} (faster){data}. Thin grey `{hex_color(IDENTITY_ARROW)}` arrows: "
-        "M = I (beyond the locality radius).",
+        f"red = {k1:.2f} (faster){_clip_note(field.get('kappa_clipped'), n)}{data}. Thin "
+        f"grey `{hex_color(IDENTITY_ARROW)}` arrows: M = I (beyond the locality radius).",
         f"**GP points by rotation angle:** viridis from purple = {a0:.2f} rad to yellow = "
-        f"{a1:.2f} rad{adata}. {field['n_points']} points.",
+        f"{a1:.2f} rad{_clip_note(field.get('angle_clipped'), n)}{adata}. {n} points.",
         f"Streamlines light grey `{hex_color(STREAMLINE_COLOR)}`; locality boundary (M = I "
         f"outside) violet `{hex_color(LOCALITY_COLOR)}`; attractor x* yellow "
         f"`{hex_color(ATTRACTOR_COLOR)}`.",
     ]
     return "\n\n".join(lines)
+
+
+def _clip_note(n_clipped: int | None, n: int) -> str:
+    """What the colour key says about the values beyond a range (2nd-98th percentile)."""
+    if not n_clipped:
+        return " (range: 2nd-98th percentile of the data)"
+    return (
+        f" (range: 2nd-98th percentile; values beyond are clipped to the end colours, "
+        f"{n_clipped} of {n} points)"
+    )
 
 
 def _table(rows: Sequence[tuple[str, Any]]) -> list[str]:
@@ -89,29 +107,52 @@ def _table(rows: Sequence[tuple[str, Any]]) -> list[str]:
     return out
 
 
+HEADLINE = (
+    ("success", "success"),
+    ("converged", "converged"),
+    ("episodes_to_success", "episodes to success"),
+    ("evaluation_success_rate", "evaluation success"),
+    ("correction_time_s", "teacher time [s]"),
+    ("points_kept", "points"),
+)
+"""The key result figures, first in the summary: (result key, column title). A key is
+looked up in the result, then in its ``metrics``; absent keys are left out."""
+
+
+def headline_table(result: dict[str, Any]) -> list[str]:
+    """The key figures of a result (:data:`HEADLINE`) as one compact markdown table
+    (a header row and one row of values); empty when none is present."""
+    metrics = result.get("metrics") if isinstance(result.get("metrics"), dict) else {}
+    cols = []
+    for key, title in HEADLINE:
+        if key in result:
+            cols.append((title, result[key]))
+        elif key in metrics:
+            cols.append((title, metrics[key]))
+    if not cols:
+        return []
+    return [
+        "| " + " | ".join(t for t, _ in cols) + " |",
+        "|" + "---|" * len(cols),
+        "| " + " | ".join(fmt(v) for _, v in cols) + " |",
+    ]
+
+
 def summary_markdown(
     title: str,
     info: dict[str, Any],
     result: dict[str, Any] | None = None,
     episodes: Sequence[dict[str, Any]] = (),
 ) -> str:
-    """The run summary: what ran (task, arm, teacher, seed) and, once it ended, the result,
-    its metrics and a table of the episodes."""
+    """The run summary: the key result figures first (one compact table, once the run
+    ended), what ran (teacher, seed), the metrics and a table of the episodes."""
     lines = [f"# {title}", ""]
-    lines += _table([("teacher", info.get("teacher")), ("seed", info.get("seed"))])
+    ran = f"teacher {fmt(info.get('teacher'))}, seed {fmt(info.get('seed'))}"
     if result is None:
-        lines += ["", "*Run in progress: the result is written at the end.*"]
+        lines += [ran, "", "*Run in progress: the result is written at the end.*"]
         return "\n".join(lines)
-    lines += ["", "## Result", ""]
-    keys = (
-        "success",
-        "episodes_to_success",
-        "evaluation_success_rate",
-        "points_kept",
-        "correction_time_s",
-        "first_episode_success",
-    )
-    lines += _table([(k, result[k]) for k in keys if k in result])
+    lines += headline_table(result)
+    lines += ["", ran]
     metrics = result.get("metrics")
     if isinstance(metrics, dict) and metrics:
         lines += ["", "## Metrics", ""]
