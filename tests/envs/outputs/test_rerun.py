@@ -356,8 +356,11 @@ def _text(path: Path, entity: str) -> list[str]:
 def test_run_recording_texts_are_short_rounded_and_complete(recorded_run):
     path, _ = recorded_run
     summary = _text(path, "/run/summary")
-    assert "## Result" in summary[-1] and "## Episodes" in summary[-1]
-    assert "| success | yes |" in summary[-1] or "| success | no |" in summary[-1]
+    assert "## Episodes" in summary[-1]
+    # the key figures come first, in one table right under the title
+    head = summary[-1].split("\n")[2:5]
+    assert head[0].startswith("| success | ") and "points" in head[0], head
+    assert head[2].startswith(("| yes |", "| no |")), head
     logs = _text(path, "/log/run") + _text(path, "/log/teacher")
     assert all(len(line) < 160 for line in logs), max(logs, key=len)
     # no unrounded floats such as 3.4039999999
@@ -381,13 +384,89 @@ def test_slice_lies_in_the_plane_of_the_gp_points():
 
 
 def test_colour_ranges_fit_the_data():
-    from envs.outputs.rerun.recording import angle_range, kappa_colors, kappa_range
+    from envs.outputs.rerun.recording import (
+        angle_colors,
+        angle_range,
+        clipped,
+        kappa_colors,
+        kappa_range,
+    )
 
-    assert kappa_range(np.array([0.2, 1.5, -0.3])) == (-1.5, 1.5)
-    assert angle_range(np.array([0.1, 2.05])) == (0.0, 2.05)
+    lo, hi = kappa_range(np.array([0.2, 1.5, -0.3]))
+    assert -0.3 <= lo < -0.25 and 1.3 < hi <= 1.5
+    a0, a1 = angle_range(np.array([0.1, 2.05]))
+    assert a0 == 0.0 and 1.9 < a1 <= 2.05
     c = kappa_colors(np.array([-1.5, 0.0, 1.5]), (-1.5, 1.5))
     assert c[0, 2] > c[0, 0] and c[2, 0] > c[2, 2]  # blue below, red above
     assert len({tuple(row) for row in c}) == 3  # the ends are not clipped together
+    # one extreme value does not set the range: the rest keep their colours
+    rng = np.random.default_rng(0)
+    k = np.concatenate([rng.uniform(-0.9, 1.0, 200), [10.0]])
+    lo, hi = kappa_range(k)
+    assert hi < 1.0 and lo > -0.9
+    assert clipped(k, (lo, hi)) >= 1
+    full_blue, white = kappa_colors(np.array([lo, 0.0]), (lo, hi))
+    assert tuple(kappa_colors(np.array([-5.0]), (lo, hi))[0]) == tuple(full_blue)  # clipped
+    assert white[0] > 200 and white[1] > 200 and white[2] > 200
+    # each side of 0 has its own scale: -0.45 on [-0.9, 9] is half-way to full blue
+    half = kappa_colors(np.array([-0.45, 0.45]), (-0.9, 9.0))
+    assert half[0, 0] < half[1, 0] - 20  # the slow-down is clearly bluer than white
+    a = np.concatenate([rng.uniform(0.0, 0.5, 200), [3.0]])
+    assert angle_range(a)[1] < 0.6
+    top = angle_colors(np.array([angle_range(a)[1], 3.0]), angle_range(a))
+    assert tuple(top[0]) == tuple(top[1])  # beyond the range: the end colour
+    assert kappa_range(np.array([np.nan])) == (-0.1, 0.1)
+
+
+def test_summary_puts_the_key_figures_first():
+    from envs.outputs.rerun.summary import headline_table, summary_markdown
+
+    result = {
+        "success": True,
+        "episodes_to_success": 2,
+        "evaluation_success_rate": 0.75,
+        "correction_time_s": 6.556,
+        "points_kept": 20,
+        "metrics": {"converged": False, "train_episodes": 3},
+    }
+    head = headline_table(result)
+    assert len(head) == 3
+    assert head[0] == (
+        "| success | converged | episodes to success | evaluation success | teacher time [s] "
+        "| points |"
+    )
+    assert head[2] == "| yes | no | 2 | 0.75 | 6.556 | 20 |"
+    md = summary_markdown("t", {"teacher": "perfect", "seed": 0}, result).split("\n")
+    assert md[2:5] == head and "teacher perfect, seed 0" in md[6]
+    assert headline_table({"metrics": {}}) == []
+    assert "in progress" in summary_markdown("t", {"seed": 1})
+
+
+def test_camera_faces_a_drawing_plane():
+    from envs.outputs.rerun.blueprint import camera
+
+    lo, hi = np.array([0.55, -0.144, 0.16]), np.array([0.61, 0.144, 0.44])  # lasa-arm-v1
+    centre = 0.5 * (lo + hi)
+    eye, target, up = camera(lo, hi, normal=np.array([1.0, 0.0, 0.0]))
+    view = (eye - target) / np.linalg.norm(eye - target)
+    assert np.allclose(target, centre)
+    assert view @ np.array([1.0, 0.0, 0.0]) > 0.85  # nearly face-on, about 30 degrees off
+    assert np.allclose(up, [0.0, 0.0, 1.0])
+    assert eye[0] > hi[0]  # on the side away from the arm (its base at the origin)
+    eye2, _, _ = camera(lo, hi, normal=np.array([-1.0, 0.0, 0.0]))
+    assert np.allclose(eye2, eye)  # the normal's sign does not matter
+    _, _, up_h = camera(lo, hi, normal=np.array([0.0, 0.0, 1.0]))
+    assert abs(up_h[2]) < 0.5  # a horizontal plane: "up" is not the normal
+    eye3, _, up3 = camera(lo, hi)  # no plane: from the front-right and above
+    assert eye3[2] > centre[2] and np.allclose(up3, [0.0, 0.0, 1.0])
+
+
+def test_one_label_per_place():
+    from envs.outputs.rerun.geometry import near
+
+    site = np.array([0.58, 0.0, 0.3])
+    assert near(site + 0.004, [site]) and not near(site + 0.05, [site])
+    assert not near(site, [])
 
 
 def test_lasa_bars_sit_side_by_side(lasa_recording):
