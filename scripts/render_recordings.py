@@ -110,6 +110,11 @@ def render(recordings: list[Path], out: Path, size: str = "1600x1000") -> list[P
     """Open each recording in a headless viewer and save the screenshots; returns the PNGs."""
     import rerun as rr
 
+    if not hasattr(rr, "Viewer"):
+        raise ViewerUnavailable(
+            f"rerun-sdk {rr.__version__} has no rerun.Viewer (the headless viewer needs "
+            "rerun-sdk >= 0.46): pip install 'rerun-sdk>=0.46,<1'"
+        )
     home, env = _private_home()
     saved = dict(os.environ)
     os.environ.update(env)
@@ -181,7 +186,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         pngs = render(recordings, args.out, args.size)
     except ViewerUnavailable as exc:
-        print(f"{exc}\nInstall the system packages: bash scripts/setup_render.sh", file=sys.stderr)
+        hint = "" if "rerun.Viewer" in str(exc) else "\nInstall the system packages: "
+        print(f"{exc}{hint and hint + 'bash scripts/setup_render.sh'}", file=sys.stderr)
         return 2
     expected = sum(3 if p.stem != "lasa" else 1 for p in recordings)
     return 0 if len(pngs) == expected and all(p.stat().st_size > 0 for p in pngs) else 1
