@@ -43,14 +43,14 @@ if [ -f "$LOCK" ] && [ "$upgrade_all" -eq 0 ]; then
 fi
 
 # One universal file, with environment markers where Python 3.10 needs other releases.
-"$UV" pip compile pyproject.toml --extra dev --universal --python-version 3.10 -q \
+"$UV" pip compile pyproject.toml --extra dev --extra ray --universal --python-version 3.10 -q \
   -c "$tmp/pins.txt" --custom-compile-command "bash scripts/lock.sh" -o "$LOCK" "$@"
 sed -i '\|^    #   -c .*/pins\.txt$|d' "$LOCK"  # the temporary constraints file: no churn
 
 # Wheels only, per target: fails if a package would need an sdist, and the resolution
 # must give exactly the lock's pins for that Python.
 for py in 3.10 3.11 3.12; do
-  "$UV" pip compile pyproject.toml --extra dev --python-version "$py" \
+  "$UV" pip compile pyproject.toml --extra dev --extra ray --python-version "$py" \
     --python-platform x86_64-manylinux_2_28 --only-binary :all: -c "$LOCK" \
     --no-header --no-annotate -q -o "$tmp/$py.txt"
   "$PY" scripts/check_lock.py --against "$tmp/$py.txt" --python "$py" "$LOCK"

@@ -115,7 +115,7 @@ def test_the_shipped_lock_pins_every_dependency_for_each_supported_python():
     assert {k: measured[k] for k in ("mujoco", "dm-control", "rerun-sdk", "numpy", "mink")} == {
         "mujoco": "4.0.1",
         "dm-control": "1.0.52",
-        "rerun-sdk": "0.41.0",
+        "rerun-sdk": "0.46.1",
         "numpy": "2.4.6",
         "mink": "1.3.0",
     }
