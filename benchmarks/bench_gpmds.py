@@ -66,10 +66,10 @@ def refit_selection(model: GPMDS, X: np.ndarray, V: np.ndarray) -> np.ndarray:
     for j, i in enumerate(idx):
         if kept_x:
             A = np.array(kept_x)
-            K = model._kernel_matrix(A, A)
+            K = model._gp.kernel_matrix(A, A)
             K[np.diag_indices_from(K)] += hp.noise_var
             alpha = cho_solve(cho_factor(K, lower=True), np.array(kept_y))
-            pred = model._kernel_matrix(X[i : i + 1], A)[0] @ alpha
+            pred = model._gp.kernel_matrix(X[i : i + 1], A)[0] @ alpha
             d = pred[:p] - Y[j, :p]
             if np.sqrt(d @ d) <= hp.angle_tol and abs(pred[p] - Y[j, p]) <= hp.speed_tol:
                 continue
@@ -85,11 +85,11 @@ def one_at_a_time_refit(model: GPMDS, X: np.ndarray, V: np.ndarray) -> None:
     f = model.original
     for m in range(1, len(idx) + 1):
         A = X[idx[:m]]
-        K = model._kernel_matrix(A, A)
+        K = model._gp.kernel_matrix(A, A)
         K[np.diag_indices_from(K)] += hp.noise_var
         alpha = cho_solve(cho_factor(K, lower=True), Y[:m])
         x = X[idx[m - 1]]
-        raw = model._kernel_matrix(x[None], A)[0] @ alpha
+        raw = model._gp.kernel_matrix(x[None], A)[0] @ alpha
         _ = (1 + raw[-1]) * f.velocity(x)
 
 

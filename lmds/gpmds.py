@@ -47,36 +47,27 @@ a query costs O(N d) and never changes the model.
 
 from __future__ import annotations
 
-import io
-import json
 import math
 import os
-import zipfile
-from tokenize import TokenError
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg import cho_factor, solve_triangular
 
-from lmds import rotations
-from lmds._io import atomic_write_bytes
+from lmds import _gpmds_io, rotations
+from lmds._gp import IncrementalGP
+from lmds._gpmds_io import FORMAT_VERSION
+from lmds._model import OnOriginal
 from lmds._validation import as_point, as_points, positive_scalar
-from lmds.dynamics import DynamicalSystem, ds_from_dict
-from lmds.exceptions import InvalidInputError, LMDSError, ModelFormatError
+from lmds.dynamics import DynamicalSystem
+from lmds.exceptions import InvalidInputError
 
-#: Version of the file format written by :meth:`GPMDS.save`.
-FORMAT_VERSION = 1
-_FORMAT_NAME = "lmds.gpmds"
+__all__ = ["FORMAT_VERSION", "GPMDS", "MIN_SPEED", "Hyperparameters", "ModulationParameters"]
 
 #: Width of the band above ``kappa_floor`` in which the floor map bends.
 _FLOOR_BAND = 0.1
 
 #: Pairs whose |f(x)| or |xdot| is at most this [u/s] have no direction and are skipped.
 MIN_SPEED = 1e-9
-
-_QUERY_CHUNK = 512
-
-_EPS = float(np.finfo(float).eps)
 
 
 class ModulationParameters(NamedTuple):
@@ -106,7 +97,7 @@ class Hyperparameters(NamedTuple):
     max_speed: float | None
 
 
-class GPMDS:
+class GPMDS(OnOriginal):
     """A dynamical system reshaped by a GP-learned local modulation.
 
     Args:
@@ -149,16 +140,10 @@ class GPMDS:
         kappa_max: float = 10.0,
         max_speed: float | None = None,
     ) -> None:
-        if not isinstance(original, DynamicalSystem):
-            raise InvalidInputError(
-                f"original must be an lmds DynamicalSystem, got {type(original).__name__}"
-            )
-        self._f = original
-        self._dim = original.dim
+        self._set_original(original)
         if self._dim < 2:
             raise InvalidInputError(f"GP-MDS needs dim >= 2, got {self._dim}")
         self._p = rotations.num_params(self._dim)
-        self._m = self._dim // 2 + 3
         r0 = positive_scalar(min_attractor_distance, "min_attractor_distance", allow_zero=True)
         r_id = r0 / 2 if identity_radius is None else float(identity_radius)
         if r0 == 0.0 and r_id != 0.0:
@@ -187,52 +172,28 @@ class GPMDS:
         self._band = min(_FLOOR_BAND, -floor / 2)
         self._kmax = kmax
         self._max_speed = None if max_speed is None else positive_scalar(max_speed, "max_speed")
-        self._set_kernel(lengthscale, signal_var, noise_var)
-        cap = 64
-        self._n = 0
-        self._X = np.empty((cap, self._dim))
-        self._Y = np.empty((cap, self._p + 1))
-        self._L = np.zeros((cap, cap))
-        self._z = np.empty((cap, self._p + 1))
-        self._Xt = np.empty((self._dim, cap))  # X transposed: one contiguous row per axis
-        self._alpha = np.zeros((0, self._p + 1))
-        self._alpha_s = self._alpha
+        self._gp = IncrementalGP(self._dim, self._p + 1, lengthscale, signal_var, noise_var)
 
     # ------------------------------------------------------------------ properties
     @property
-    def dim(self) -> int:
-        """State dimension d."""
-        return self._dim
-
-    @property
-    def attractor(self) -> np.ndarray:
-        """x*, shape (d,), the attractor of the original dynamics."""
-        return self._f.attractor
-
-    @property
-    def original(self) -> DynamicalSystem:
-        """The original dynamics f."""
-        return self._f
-
-    @property
     def n_points(self) -> int:
         """Number of training points kept."""
-        return self._n
+        return self._gp.n
 
     @property
     def X(self) -> np.ndarray:
         """Training inputs, shape (N, d), a read-only copy."""
-        return _frozen(self._X[: self._n])
+        return _frozen(self._gp.X[: self._gp.n])
 
     @property
     def targets(self) -> np.ndarray:
         """Training targets, shape (N, p + 1): theta (p columns) then kappa."""
-        return _frozen(self._Y[: self._n])
+        return _frozen(self._gp.Y[: self._gp.n])
 
     @property
     def locality_radius(self) -> float:
         """Support radius c [u]: M(x) == I if x is at least this far from all inputs."""
-        return self._c
+        return self._gp.c
 
     @property
     def identity_radius(self) -> float:
@@ -242,10 +203,11 @@ class GPMDS:
     @property
     def hyperparameters(self) -> Hyperparameters:
         """The current settings."""
+        gp = self._gp
         return Hyperparameters(
-            lengthscale=self._l,
-            signal_var=self._sf2,
-            noise_var=self._sn2,
+            lengthscale=gp.lengthscale,
+            signal_var=gp.sf2,
+            noise_var=gp.sn2,
             angle_tol=self._sel["angle_tol"],
             speed_tol=self._sel["speed_tol"],
             min_attractor_distance=self._r0,
@@ -254,14 +216,6 @@ class GPMDS:
             kappa_max=self._kmax,
             max_speed=self._max_speed,
         )
-
-    def _set_kernel(self, lengthscale: float, signal_var: float, noise_var: float) -> None:
-        self._l = positive_scalar(lengthscale, "lengthscale")
-        self._sf2 = positive_scalar(signal_var, "signal_var")
-        self._sn2 = positive_scalar(noise_var, "noise_var")
-        self._c = self._l * math.sqrt(self._m * (self._m + 1))
-        self._inv_c = 1.0 / self._c
-        self._t_cut = (self._dim + 8) * _EPS
 
     def set_hyperparameters(
         self,
@@ -277,8 +231,9 @@ class GPMDS:
         Arguments left None keep their value (``speed_tol`` cannot be switched off
         here; build a new model for that).
         """
-        old = (self._l, self._sf2, self._sn2)
-        self._set_kernel(
+        gp = self._gp
+        old = (gp.lengthscale, gp.sf2, gp.sn2)
+        gp.set_kernel(
             old[0] if lengthscale is None else lengthscale,
             old[1] if signal_var is None else signal_var,
             old[2] if noise_var is None else noise_var,
@@ -287,37 +242,8 @@ class GPMDS:
             self._sel["angle_tol"] = positive_scalar(angle_tol, "angle_tol", allow_zero=True)
         if speed_tol is not None:
             self._sel["speed_tol"] = positive_scalar(speed_tol, "speed_tol", allow_zero=True)
-        if (self._l, self._sf2, self._sn2) != old and self._n:
-            self._refactorise()
-
-    # ------------------------------------------------------------------ kernel
-    def _wendland(self, r2: np.ndarray) -> np.ndarray:
-        """Wendland kernel values divided by sigma_f^2, from squared distances (overwritten)."""
-        t = np.sqrt(r2, out=r2)
-        t *= -self._inv_c
-        t += 1.0
-        # t = (1 - r/c)_+, and exactly 0 within the rounding margin of the support edge
-        t *= t > self._t_cut
-        m = self._m
-        k = t * -m
-        k += m + 1.0  # m r/c + 1
-        tm = t * t
-        if m == 4:
-            tm *= tm
-        else:
-            for _ in range(m - 2):
-                tm *= t
-        k *= tm
-        return k
-
-    def _kernel_from_r2(self, r2: np.ndarray) -> np.ndarray:
-        """Wendland kernel values from squared distances (any shape; r2 is overwritten)."""
-        k = self._wendland(r2)
-        k *= self._sf2
-        return k
-
-    def _kernel_matrix(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
-        return self._kernel_from_r2(_sqdist(A, np.ascontiguousarray(B.T)))
+        if (gp.lengthscale, gp.sf2, gp.sn2) != old and gp.n:
+            gp.refactorise()
 
     # ------------------------------------------------------------------ training
     def _targets(self, X: np.ndarray, Xdot: np.ndarray, unwrap: str) -> tuple[np.ndarray, ...]:
@@ -377,54 +303,19 @@ class GPMDS:
             raise InvalidInputError(f"unwrap must be 'end', 'start' or 'none', got {unwrap!r}")
         X, Xdot = self._check_pairs(X, Xdot)
         idx, Y = self._targets(X, Xdot, unwrap=unwrap)
-        C = len(idx)
-        if C == 0:
-            return 0
-        Xc = X[idx]
         atol = self._sel["angle_tol"]
         stol = self._sel["speed_tol"]
         p = self._p
-        n0 = self._n
-        # W[r, c] = (L^-1 k(X_kept, x_c))[r]: the triangular solves of every candidate
-        # against the kept points. Appending a point adds one row to W and leaves
-        # the others unchanged, so the predictions of the remaining candidates
-        # (W^T z) are updated in O(C) per kept point, and a skipped point costs
-        # nothing: the decisions are those of the one-at-a-time selection.
-        W = np.empty((n0 + C, C))
-        if n0:
-            K0 = self._kernel_matrix(self._X[:n0], Xc)
-            W[:n0] = solve_triangular(self._L[:n0, :n0], K0, lower=True, check_finite=False)
-            preds = W[:n0].T @ self._z[:n0]
-        else:
-            preds = np.zeros((C, p + 1))
-        kept = 0
-        start = 0
-        while start < C:
-            if self._n == 0:
-                j = 0
-            else:
-                dth = preds[start:, :p] - Y[start:, :p]
-                err = np.abs(dth[:, 0]) if p == 1 else np.sqrt(np.einsum("ij,ij->i", dth, dth))
-                bad = err > atol
-                if stol is not None:
-                    kappa = self._floor_array(preds[start:, p])
-                    bad |= np.abs(kappa - Y[start:, p]) > stol
-                if not bad.any():
-                    break
-                j = start + int(np.argmax(bad))
-            n = self._n
-            lv = W[:n, j].copy()
-            diag, znew = self._append(Xc[j], Y[j], lv)
-            kept += 1
-            rest = slice(j + 1, C)
-            if j + 1 < C:
-                r2 = _sqdist(Xc[rest], Xc[j][:, None])[:, 0]
-                wnew = (self._kernel_from_r2(r2) - lv @ W[:n, rest]) / diag
-                W[n, rest] = wnew
-                preds[rest] += wnew[:, None] * znew[None, :]
-            start = j + 1
-        self._update_alpha()
-        return kept
+
+        def mispredicted(preds: np.ndarray, targets: np.ndarray) -> np.ndarray:
+            dth = preds[:, :p] - targets[:, :p]
+            err = np.abs(dth[:, 0]) if p == 1 else np.sqrt(np.einsum("ij,ij->i", dth, dth))
+            bad = err > atol
+            if stol is not None:
+                bad |= np.abs(self._floor_array(preds[:, p]) - targets[:, p]) > stol
+            return bad
+
+        return self._gp.add_selected(X[idx], Y, mispredicted)
 
     def add_points(self, X: np.ndarray, Xdot: np.ndarray) -> int:
         """Add every valid pair without selection (no 2-D unwrapping; angles in (-pi, pi]).
@@ -441,108 +332,12 @@ class GPMDS:
         """
         X, Xdot = self._check_pairs(X, Xdot)
         idx, Y = self._targets(X, Xdot, unwrap="none")
-        for j, i in enumerate(idx):
-            n = self._n
-            if n == 0:
-                lv = np.empty(0)
-            else:
-                lv = solve_triangular(
-                    self._L[:n, :n], self._kvec(X[i]), lower=True, check_finite=False
-                )
-            self._append(X[i], Y[j], lv)
-        self._update_alpha()
+        self._gp.add_all(X[idx], Y)
         return len(idx)
 
     def clear(self) -> None:
         """Forget all training data (M == I everywhere)."""
-        self._n = 0
-        self._update_alpha()
-
-    def _check_pairs(self, X: np.ndarray, Xdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        X = as_points(X, self._dim, "X")
-        Xdot = as_points(Xdot, self._dim, "Xdot")
-        if X.shape[0] != Xdot.shape[0]:
-            raise InvalidInputError(
-                "X and Xdot must have the same number of rows, "
-                f"got {X.shape[0]} and {Xdot.shape[0]}"
-            )
-        return X, Xdot
-
-    def _sqdist_point(self, x: np.ndarray) -> np.ndarray:
-        """Squared distances from x, shape (d,), to the kept inputs, shape (N,).
-
-        Summed from coordinate differences axis by axis, the same operations in
-        the same order as :func:`_sqdist` (so both query paths agree bit for bit).
-        """
-        n = self._n
-        Xt = self._Xt
-        xs = x.tolist()
-        r2 = Xt[0, :n] - xs[0]
-        r2 *= r2
-        for j in range(1, self._dim):
-            dj = Xt[j, :n] - xs[j]
-            dj *= dj
-            r2 += dj
-        return r2
-
-    def _kvec(self, x: np.ndarray) -> np.ndarray:
-        return self._kernel_from_r2(self._sqdist_point(x))
-
-    def _grow(self) -> None:
-        cap = 2 * self._X.shape[0]
-        n = self._n
-        for name in ("_X", "_Y", "_z"):
-            old = getattr(self, name)
-            new = np.empty((cap, old.shape[1]))
-            new[:n] = old[:n]
-            setattr(self, name, new)
-        L = np.zeros((cap, cap))
-        L[:n, :n] = self._L[:n, :n]
-        self._L = L
-        Xt = np.empty((self._dim, cap))
-        Xt[:, :n] = self._Xt[:, :n]
-        self._Xt = Xt
-
-    def _append(self, x: np.ndarray, y: np.ndarray, lv: np.ndarray) -> tuple[float, np.ndarray]:
-        """Rank-one Cholesky append of (x, y); ``lv = L^-1 k(x)`` over the kept points."""
-        n = self._n
-        if n == self._X.shape[0]:
-            self._grow()
-        d2 = self._sf2 + self._sn2 - float(lv @ lv)
-        diag = math.sqrt(max(d2, 1e-12 * self._sn2))
-        self._X[n] = x
-        self._Xt[:, n] = x
-        self._Y[n] = y
-        self._L[n, :n] = lv
-        self._L[n, n] = diag
-        self._z[n] = (y - lv @ self._z[:n]) / diag
-        self._n = n + 1
-        return diag, self._z[n]
-
-    def _update_alpha(self) -> None:
-        n = self._n
-        if n == 0:
-            self._alpha = np.zeros((0, self._p + 1))
-            self._alpha_s = self._alpha
-            return
-        # Weights of the posterior mean, with sigma_f^2 kept inside the kernel.
-        # C order, as after load(): BLAS may round differently for another layout.
-        self._alpha = np.ascontiguousarray(
-            solve_triangular(
-                self._L[:n, :n], self._z[:n], lower=True, trans="T", check_finite=False
-            )
-        )
-        self._alpha_s = self._alpha * self._sf2  # for queries with the unscaled kernel
-
-    def _refactorise(self) -> None:
-        n = self._n
-        Xn = self._X[:n]
-        K = self._kernel_matrix(Xn, Xn)
-        K[np.diag_indices(n)] = self._sf2 + self._sn2
-        L, _ = cho_factor(K, lower=True, check_finite=False)
-        self._L[:n, :n] = np.tril(L)
-        self._z[:n] = solve_triangular(self._L[:n, :n], self._Y[:n], lower=True)
-        self._update_alpha()
+        self._gp.clear()
 
     # ------------------------------------------------------------------ queries
     def _floor_map(self, k: float) -> float:
@@ -592,10 +387,10 @@ class GPMDS:
 
         Where every kernel value is 0 the means are exactly 0, and so M == I exactly.
         """
-        n = self._n
-        if n == 0:
+        gp = self._gp
+        if gp.n == 0:
             return None
-        return self._wendland(self._sqdist_point(x)) @ self._alpha_s
+        return gp.wendland(gp.sqdist_point(x)) @ gp.alpha_s
 
     def _params(self, x: np.ndarray) -> tuple[np.ndarray, float] | None:
         raw = self._raw(x)
@@ -661,14 +456,7 @@ class GPMDS:
         return self._params_batch(X)
 
     def _params_batch(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        N = X.shape[0]
-        out = np.zeros((N, self._p + 1))
-        n = self._n
-        if n:
-            Xt = self._Xt[:, :n]
-            for s in range(0, N, _QUERY_CHUNK):
-                r2 = _sqdist(X[s : s + _QUERY_CHUNK], Xt)
-                out[s : s + _QUERY_CHUNK] = self._wendland(r2) @ self._alpha_s
+        out = self._gp.mean_batch(X)
         out[:, self._p] = self._floor_array(out[:, self._p])
         out *= self._blend_batch(X)[:, None]
         return out[:, : self._p], out[:, self._p].copy()
@@ -692,24 +480,7 @@ class GPMDS:
         (training data, Cholesky factor, weights), so :meth:`load` reproduces the
         model bit for bit.
         """
-        n = self._n
-        meta = {
-            "format": _FORMAT_NAME,
-            "version": FORMAT_VERSION,
-            "original": self._f.to_dict(),
-            "hyperparameters": self.hyperparameters._asdict(),
-        }
-        buf = io.BytesIO()
-        np.savez(
-            buf,
-            meta=np.array(json.dumps(meta)),
-            X=self._X[:n],
-            Y=self._Y[:n],
-            L=self._L[:n, :n],
-            z=self._z[:n],
-            alpha=self._alpha,
-        )
-        atomic_write_bytes(path, buf.getvalue())
+        _gpmds_io.save(self, path)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> GPMDS:
@@ -730,83 +501,12 @@ class GPMDS:
         Returns:
             The model, bit for bit as saved.
         """
-        where = os.fspath(path)
-
-        def bad(problem: str) -> ModelFormatError:
-            return ModelFormatError(f"cannot load GP-MDS model {where}: {problem}")
-
-        try:
-            with open(path, "rb") as fh:
-                data = fh.read()
-        except OSError as exc:
-            raise bad(f"cannot read the file ({exc.strerror or exc})") from exc
-        if not data:
-            raise bad("the file is empty")
-        try:
-            with zipfile.ZipFile(io.BytesIO(data)) as zf:
-                arrays = {
-                    name: _read_npy(zf, name, bad) for name in ("meta", "X", "Y", "L", "z", "alpha")
-                }
-        except ModelFormatError:
-            raise
-        except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError) as exc:
-            raise bad(f"not a valid .npz (zip) archive, or truncated or corrupted ({exc})") from exc
-        except (OSError, ValueError, RuntimeError, NotImplementedError) as exc:
-            raise bad(f"unreadable archive ({type(exc).__name__}: {exc})") from exc
-        meta = arrays.pop("meta")
-        try:
-            meta = json.loads(meta)
-        except ValueError as exc:
-            raise bad(f"the meta entry is not valid JSON ({exc})") from exc
-        if not isinstance(meta, dict) or meta.get("format") != _FORMAT_NAME:
-            raise bad(f"the meta entry does not describe a {_FORMAT_NAME!r} model")
-        version = meta.get("version")
-        if type(version) is not int or version != FORMAT_VERSION:
-            raise bad(f"format version {version!r}; this library reads version {FORMAT_VERSION}")
-        hp = meta.get("hyperparameters")
-        names = set(Hyperparameters._fields)
-        if not isinstance(hp, dict) or set(hp) != names:
-            raise bad(f"hyperparameters must be an object with the keys {sorted(names)}")
-        for key, value in hp.items():
-            if value is not None and (type(value) not in (int, float) or not math.isfinite(value)):
-                raise bad(f"hyperparameter {key} must be a finite number, got {value!r}")
-        spec = meta.get("original")
-        if not isinstance(spec, dict):
-            raise bad("the original dynamics entry must be an object")
-        try:
-            model = cls(ds_from_dict(spec), **hp)
-        except (LMDSError, KeyError, TypeError, ValueError) as exc:
-            raise bad(
-                f"invalid settings or original dynamics ({type(exc).__name__}: {exc})"
-            ) from exc
-        X, Y, L, z, alpha = (arrays[k] for k in ("X", "Y", "L", "z", "alpha"))
-        if X.ndim != 2:
-            raise bad(f"X must be 2-D, got shape {X.shape}")
-        n, d, q = X.shape[0], model._dim, model._p + 1
-        shapes = {"X": (n, d), "Y": (n, q), "L": (n, n), "z": (n, q), "alpha": (n, q)}
-        for name, shape in shapes.items():
-            if arrays[name].shape != shape:
-                raise bad(f"{name} has shape {arrays[name].shape}, expected {shape}")
-            if not np.isfinite(arrays[name]).all():
-                raise bad(f"{name} holds non-finite values")
-        _check_factor(model, X, Y, L, z, alpha, bad)
-        cap = max(64, n)
-        model._X = np.empty((cap, d))
-        model._Y = np.empty((cap, q))
-        model._z = np.empty((cap, q))
-        model._L = np.zeros((cap, cap))
-        model._X[:n], model._Y[:n], model._z[:n], model._L[:n, :n] = X, Y, z, L
-        model._Xt = np.empty((d, cap))
-        model._Xt[:, :n] = X.T
-        model._alpha = np.ascontiguousarray(alpha)
-        model._alpha_s = model._alpha * model._sf2
-        model._n = n
-        return model
+        return _gpmds_io.load(cls, path, Hyperparameters._fields)
 
     def __repr__(self) -> str:
         return (
-            f"GPMDS(original={self._f!r}, n_points={self._n}, lengthscale={self._l}, "
-            f"locality_radius={self._c:.4g})"
+            f"GPMDS(original={self._f!r}, n_points={self._gp.n}, "
+            f"lengthscale={self._gp.lengthscale}, locality_radius={self._gp.c:.4g})"
         )
 
 
@@ -827,96 +527,6 @@ def _rodrigues_apply(theta: np.ndarray, v: np.ndarray, scale: float) -> np.ndarr
             scale * (vz * c + (kx * vy - ky * vx) * s + kz * kv),
         ]
     )
-
-
-#: Largest entry :meth:`GPMDS.load` reads [bytes] (a 16k-point factor), against zip bombs.
-_MAX_ENTRY_BYTES = 2**31
-
-
-def _read_npy(zf: zipfile.ZipFile, name: str, bad: Any) -> Any:
-    """One entry of a saved model: a float64 array, or the string of ``meta``; no pickle."""
-    try:
-        info = zf.getinfo(f"{name}.npy")
-    except KeyError:
-        raise bad(f"the entry {name!r} is missing") from None
-    if info.file_size > _MAX_ENTRY_BYTES:
-        raise bad(f"the entry {name!r} declares {info.file_size} bytes, too large")
-    raw = zf.read(info)  # checks the CRC
-    fh = io.BytesIO(raw)
-    try:
-        version = np.lib.format.read_magic(fh)
-        if version == (1, 0):
-            shape, fortran, dtype = np.lib.format.read_array_header_1_0(fh)
-        elif version in ((2, 0), (3, 0)):
-            shape, fortran, dtype = np.lib.format.read_array_header_2_0(fh)
-        else:
-            raise ValueError(f"unsupported .npy version {version}")
-    except (ValueError, SyntaxError, TokenError, TypeError, MemoryError) as exc:
-        # numpy parses the header with ast/tokenize: a corrupted one raises any of these
-        raise bad(f"the entry {name!r} has no valid .npy header ({exc!r})") from exc
-    if dtype.hasobject:
-        raise bad(f"the entry {name!r} holds Python objects (dtype {dtype}); not read")
-    if name == "meta":
-        if dtype.kind != "U" or shape != ():
-            raise bad(f"the entry 'meta' must be a 0-d unicode string, got {dtype} {shape}")
-    elif dtype.kind != "f" or dtype.itemsize != 8:
-        raise bad(f"the entry {name!r} must be float64, got dtype {dtype}")
-    count = math.prod(shape)
-    body = raw[fh.tell() :]
-    if len(body) != count * dtype.itemsize:
-        raise bad(
-            f"the entry {name!r} holds {len(body)} data bytes, expected "
-            f"{count * dtype.itemsize} for shape {shape}"
-        )
-    arr = np.frombuffer(body, dtype=dtype, count=count)
-    if name == "meta":
-        return str(arr[0]) if count else ""
-    order = "F" if fortran else "C"
-    return np.ascontiguousarray(arr.reshape(shape, order=order).astype("=f8"))
-
-
-def _check_factor(
-    model: GPMDS,
-    X: np.ndarray,
-    Y: np.ndarray,
-    L: np.ndarray,
-    z: np.ndarray,
-    alpha: np.ndarray,
-    bad: Any,
-) -> None:
-    """The loaded state must be the model of its data: L L^T = K + s_n^2 I, L z = Y, L^T a = z."""
-    n = X.shape[0]
-    if n == 0:
-        return
-    if np.any(np.triu(L, 1)) or not (np.diag(L) > 0).all():
-        raise bad("L is not lower triangular with a positive diagonal")
-    hp = model.hyperparameters
-    scale = hp.signal_var + hp.noise_var
-    K = model._kernel_matrix(X, X)
-    K[np.diag_indices(n)] = scale
-    tol = 1e-8 * scale
-    if np.abs(L @ L.T - K).max() > tol:
-        raise bad("L is not the Cholesky factor of the kernel matrix of X")
-    if np.abs(L @ z - Y).max() > 1e-8 * (1.0 + np.abs(L) @ np.abs(z)).max():
-        raise bad("z does not solve L z = Y")
-    if np.abs(L.T @ alpha - z).max() > 1e-8 * (1.0 + np.abs(L.T) @ np.abs(alpha)).max():
-        raise bad("alpha does not solve L^T alpha = z")
-
-
-def _sqdist(A: np.ndarray, Bt: np.ndarray) -> np.ndarray:
-    """Squared distances between the rows of A, shape (N, d), and the columns of Bt, (d, M).
-
-    Summed from coordinate differences axis by axis, never in the expanded form
-    |a|^2 + |b|^2 - 2 a.b: the relative error is a few ulp of the distance itself,
-    however far the points are from the origin.
-    """
-    r2 = np.subtract.outer(A[:, 0], Bt[0])
-    r2 *= r2
-    for j in range(1, A.shape[1]):
-        dj = np.subtract.outer(A[:, j], Bt[j])
-        dj *= dj
-        r2 += dj
-    return r2
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:

@@ -68,7 +68,7 @@ def test_adversarial_slow_pair_keeps_kappa_above_floor():
     m.add_points(X, 0.05 * f.velocity_batch(X))
     grid = np.stack([np.linspace(0.3, 0.8, 501), np.zeros(501)], axis=1)
     # the plain GP mean of kappa overshoots below -1 between/around the points
-    raw = m._kernel_matrix(grid, m.X) @ m._alpha
+    raw = m._gp.kernel_matrix(grid, m.X) @ m._gp.alpha
     assert raw[:, 1].min() < -1.0
     _, kappa = m.parameters_batch(grid)
     assert kappa.min() > -0.97
@@ -209,8 +209,10 @@ def naive_selection(model, X, V):
     for j, i in enumerate(idx):
         if keep_X:
             A = np.array(keep_X)
-            K = model._kernel_matrix(A, A) + hp.noise_var * np.eye(len(A))
-            pred = model._kernel_matrix(X[i : i + 1], A)[0] @ np.linalg.solve(K, np.array(keep_Y))
+            K = model._gp.kernel_matrix(A, A) + hp.noise_var * np.eye(len(A))
+            pred = model._gp.kernel_matrix(X[i : i + 1], A)[0] @ np.linalg.solve(
+                K, np.array(keep_Y)
+            )
             kappa = model._floor_array(pred[1:])[0]  # the kappa the model would serve
             if abs(pred[0] - Y[j, 0]) <= hp.angle_tol and abs(kappa - Y[j, 1]) <= hp.speed_tol:
                 continue
@@ -228,8 +230,8 @@ def test_incremental_selection_equals_the_one_at_a_time_reference():
     np.testing.assert_array_equal(m.X, ref_X)
     np.testing.assert_allclose(m.targets, ref_Y)
     # the weights equal a direct solve of the full system
-    K = m._kernel_matrix(m.X, m.X) + m.hyperparameters.noise_var * np.eye(kept)
-    np.testing.assert_allclose(m._alpha, np.linalg.solve(K, m.targets), rtol=1e-8, atol=1e-10)
+    K = m._gp.kernel_matrix(m.X, m.X) + m.hyperparameters.noise_var * np.eye(kept)
+    np.testing.assert_allclose(m._gp.alpha, np.linalg.solve(K, m.targets), rtol=1e-8, atol=1e-10)
 
 
 def test_second_demonstration_uses_the_first():
@@ -238,11 +240,11 @@ def test_second_demonstration_uses_the_first():
     n1 = m.add_demonstration(X, V)
     n2 = m.add_demonstration(X, V)  # the same motion again adds (almost) nothing
     assert n1 > 10 and n2 < 0.1 * n1
-    L = m._L[: m.n_points, : m.n_points]
-    K = m._kernel_matrix(m.X, m.X) + m.hyperparameters.noise_var * np.eye(m.n_points)
+    L = m._gp.L[: m.n_points, : m.n_points]
+    K = m._gp.kernel_matrix(m.X, m.X) + m.hyperparameters.noise_var * np.eye(m.n_points)
     np.testing.assert_allclose(L @ L.T, K, atol=1e-10)
     z = solve_triangular(L, m.targets, lower=True)
-    np.testing.assert_allclose(m._z[: m.n_points], z, atol=1e-10)
+    np.testing.assert_allclose(m._gp.z[: m.n_points], z, atol=1e-10)
 
 
 def test_changing_hyperparameters_refits_consistently():
@@ -260,14 +262,17 @@ def test_changing_hyperparameters_refits_consistently():
 
 
 def test_queries_do_not_mutate(model2d):
-    state = [a.copy() for a in (model2d._X, model2d._Y, model2d._L, model2d._z, model2d._alpha)]
+    state = [
+        a.copy()
+        for a in (model2d._gp.X, model2d._gp.Y, model2d._gp.L, model2d._gp.z, model2d._gp.alpha)
+    ]
     rng = np.random.default_rng(5)
     for q in rng.normal(size=(20, 2)):
         model2d.velocity(q)
         model2d.modulation(q)
         model2d.parameters(q)
     model2d.velocity_batch(rng.normal(size=(2000, 2)))
-    after = (model2d._X, model2d._Y, model2d._L, model2d._z, model2d._alpha)
+    after = (model2d._gp.X, model2d._gp.Y, model2d._gp.L, model2d._gp.z, model2d._gp.alpha)
     for a, b in zip(state, after, strict=True):
         np.testing.assert_array_equal(a, b)
     with pytest.raises(ValueError):
@@ -362,4 +367,4 @@ def test_determinism():
     a, b = GPMDS(LinearDS(np.zeros(2))), GPMDS(LinearDS(np.zeros(2)))
     a.add_demonstration(X, V)
     b.add_demonstration(X, V)
-    np.testing.assert_array_equal(a._alpha, b._alpha)
+    np.testing.assert_array_equal(a._gp.alpha, b._gp.alpha)

@@ -133,7 +133,7 @@ def test_model_far_from_the_origin_equals_the_model_at_the_origin(offset):
     X, V = spiral(200, radius=2.0)
     a, b = GPMDS(LinearDS(np.zeros(2))), GPMDS(LinearDS(o))
     assert a.add_points(X, V) == b.add_points(X + o, V)  # add_points: no selection
-    assert np.isfinite(b._alpha).all()
+    assert np.isfinite(b._gp.alpha).all()
     Q = np.random.default_rng(2).uniform(-2, 2, size=(300, 2))
     ulp = np.spacing(offset) * 4  # the shifted query points are rounded to this
     np.testing.assert_allclose(b.velocity_batch(Q + o), a.velocity_batch(Q), atol=2e3 * ulp)
