@@ -35,10 +35,11 @@ from typing import NamedTuple
 
 import numpy as np
 
+from lmds._gp import IncrementalGP
+from lmds._model import OnOriginal
 from lmds._validation import as_point, as_points, positive_scalar
 from lmds.dynamics import DynamicalSystem
 from lmds.exceptions import InvalidInputError
-from lmds.learners._sparse_gp import SparseGP
 
 #: Pairs whose |xdot| is at most this [u/s] are skipped.
 MIN_SPEED = 1e-9
@@ -56,7 +57,7 @@ class AdditiveParameters(NamedTuple):
     blend: float
 
 
-class AdditiveGP:
+class AdditiveGP(OnOriginal):
     """``xdot = f(x) + b(x) h(x)`` with h a compactly supported GP on velocity residuals.
 
     Args:
@@ -80,12 +81,7 @@ class AdditiveGP:
         min_attractor_distance: float = 0.05,
         identity_radius: float | None = None,
     ) -> None:
-        if not isinstance(original, DynamicalSystem):
-            raise InvalidInputError(
-                f"original must be an lmds DynamicalSystem, got {type(original).__name__}"
-            )
-        self._f = original
-        self._dim = original.dim
+        self._set_original(original)
         r0 = positive_scalar(min_attractor_distance, "min_attractor_distance", allow_zero=True)
         r_id = r0 / 2 if identity_radius is None else float(identity_radius)
         if not (0.0 <= r_id <= r0) or not math.isfinite(r_id):
@@ -95,13 +91,7 @@ class AdditiveGP:
             )
         self._r0, self._r_id = r0, r_id
         self._tol = positive_scalar(residual_tol, "residual_tol", allow_zero=True)
-        self._gp = SparseGP(
-            self._dim,
-            self._dim,
-            positive_scalar(lengthscale, "lengthscale"),
-            positive_scalar(signal_var, "signal_var"),
-            positive_scalar(noise_var, "noise_var"),
-        )
+        self._gp = IncrementalGP(self._dim, self._dim, lengthscale, signal_var, noise_var)
         self._settings = {
             "lengthscale": float(lengthscale),
             "signal_var": float(signal_var),
@@ -112,21 +102,6 @@ class AdditiveGP:
         }
 
     # ------------------------------------------------------------------ properties
-    @property
-    def dim(self) -> int:
-        """State dimension d."""
-        return self._dim
-
-    @property
-    def attractor(self) -> np.ndarray:
-        """x*, shape (d,) [u], the attractor of f."""
-        return self._f.attractor
-
-    @property
-    def original(self) -> DynamicalSystem:
-        """The original dynamics f."""
-        return self._f
-
     @property
     def n_points(self) -> int:
         """Number of residual pairs kept."""
@@ -163,18 +138,18 @@ class AdditiveGP:
         Returns:
             The number of pairs kept.
         """
-        X = as_points(X, self._dim, "X")
-        Xdot = as_points(Xdot, self._dim, "Xdot")
-        if X.shape[0] != Xdot.shape[0]:
-            raise InvalidInputError(
-                "X and Xdot must have the same number of rows, "
-                f"got {X.shape[0]} and {Xdot.shape[0]}"
-            )
+        X, Xdot = self._check_pairs(X, Xdot)
         dist = np.linalg.norm(X - self._f.attractor, axis=1)
         valid = (np.linalg.norm(Xdot, axis=1) > MIN_SPEED) & (dist >= self._r0)
         Xc = X[valid]
         R = Xdot[valid] - self._f.velocity_batch(Xc) if len(Xc) else Xdot[valid]
-        return self._gp.add_selected(Xc, R, self._tol)
+        tol = self._tol
+
+        def mispredicted(preds: np.ndarray, targets: np.ndarray) -> np.ndarray:
+            e = preds - targets
+            return np.sqrt(np.einsum("ij,ij->i", e, e)) > tol
+
+        return self._gp.add_selected(Xc, R, mispredicted)
 
     # ------------------------------------------------------------------ queries
     def _blend(self, dist: float) -> float:
