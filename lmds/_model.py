@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lmds._gp import IncrementalGP
 from lmds._validation import as_points
 from lmds.dynamics import DynamicalSystem
 from lmds.exceptions import InvalidInputError
@@ -53,3 +54,28 @@ class OnOriginal:
                 f"got {X.shape[0]} and {Xdot.shape[0]}"
             )
         return X, Xdot
+
+
+class OnOriginalWithGP(OnOriginal):
+    """An :class:`OnOriginal` model whose learned term is an :class:`lmds._gp.IncrementalGP`.
+
+    Subclasses set ``_gp`` (the GP) and ``_r_id`` (the identity radius [u]).
+    """
+
+    _gp: IncrementalGP
+    _r_id: float
+
+    @property
+    def n_points(self) -> int:
+        """Number of training points kept."""
+        return self._gp.n
+
+    @property
+    def locality_radius(self) -> float:
+        """Support radius c [u]: the model is f exactly at this distance from all inputs."""
+        return self._gp.c
+
+    @property
+    def identity_radius(self) -> float:
+        """The model is f exactly within this distance [u] of the attractor."""
+        return self._r_id

@@ -56,7 +56,7 @@ import numpy as np
 from lmds import _gpmds_io, rotations
 from lmds._gp import IncrementalGP
 from lmds._gpmds_io import FORMAT_VERSION
-from lmds._model import OnOriginal
+from lmds._model import OnOriginalWithGP
 from lmds._validation import as_point, as_points, positive_scalar
 from lmds.dynamics import DynamicalSystem
 from lmds.exceptions import InvalidInputError
@@ -97,7 +97,7 @@ class Hyperparameters(NamedTuple):
     max_speed: float | None
 
 
-class GPMDS(OnOriginal):
+class GPMDS(OnOriginalWithGP):
     """A dynamical system reshaped by a GP-learned local modulation.
 
     Args:
@@ -176,11 +176,6 @@ class GPMDS(OnOriginal):
 
     # ------------------------------------------------------------------ properties
     @property
-    def n_points(self) -> int:
-        """Number of training points kept."""
-        return self._gp.n
-
-    @property
     def X(self) -> np.ndarray:
         """Training inputs, shape (N, d), a read-only copy."""
         return _frozen(self._gp.X[: self._gp.n])
@@ -189,16 +184,6 @@ class GPMDS(OnOriginal):
     def targets(self) -> np.ndarray:
         """Training targets, shape (N, p + 1): theta (p columns) then kappa."""
         return _frozen(self._gp.Y[: self._gp.n])
-
-    @property
-    def locality_radius(self) -> float:
-        """Support radius c [u]: M(x) == I if x is at least this far from all inputs."""
-        return self._gp.c
-
-    @property
-    def identity_radius(self) -> float:
-        """M(x) == I for every x within this distance [u] of the attractor."""
-        return self._r_id
 
     @property
     def hyperparameters(self) -> Hyperparameters:

@@ -36,7 +36,7 @@ from typing import NamedTuple
 import numpy as np
 
 from lmds._gp import IncrementalGP
-from lmds._model import OnOriginal
+from lmds._model import OnOriginalWithGP
 from lmds._validation import as_point, as_points, positive_scalar
 from lmds.dynamics import DynamicalSystem
 from lmds.exceptions import InvalidInputError
@@ -57,7 +57,7 @@ class AdditiveParameters(NamedTuple):
     blend: float
 
 
-class AdditiveGP(OnOriginal):
+class AdditiveGP(OnOriginalWithGP):
     """``xdot = f(x) + b(x) h(x)`` with h a compactly supported GP on velocity residuals.
 
     Args:
@@ -103,24 +103,9 @@ class AdditiveGP(OnOriginal):
 
     # ------------------------------------------------------------------ properties
     @property
-    def n_points(self) -> int:
-        """Number of residual pairs kept."""
-        return self._gp.n
-
-    @property
     def X(self) -> np.ndarray:
         """Kept inputs, shape (N, d) [u], a copy."""
         return self._gp.X[: self._gp.n].copy()
-
-    @property
-    def locality_radius(self) -> float:
-        """h(x) == 0 exactly at this distance [u] or more from every kept input."""
-        return self._gp.c
-
-    @property
-    def identity_radius(self) -> float:
-        """g == f exactly within this distance [u] of x*."""
-        return self._r_id
 
     @property
     def settings(self) -> dict[str, float]:

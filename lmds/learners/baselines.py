@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lmds._validation import as_points
+from lmds._model import OnOriginal
 from lmds.dynamics import DynamicalSystem
 from lmds.exceptions import InvalidInputError
 from lmds.gpmds import GPMDS
@@ -72,7 +72,7 @@ class DenseGPMDS(GPMDS):
         )
 
 
-class OriginalDS:
+class OriginalDS(OnOriginal):
     """The original dynamics alone, learning nothing (learner ``none``).
 
     ``velocity`` is f's; :meth:`add_demonstration` checks its input and keeps no
@@ -84,26 +84,7 @@ class OriginalDS:
     """
 
     def __init__(self, original: DynamicalSystem) -> None:
-        if not isinstance(original, DynamicalSystem):
-            raise InvalidInputError(
-                f"original must be an lmds DynamicalSystem, got {type(original).__name__}"
-            )
-        self._f = original
-
-    @property
-    def dim(self) -> int:
-        """State dimension d."""
-        return self._f.dim
-
-    @property
-    def attractor(self) -> np.ndarray:
-        """x*, shape (d,) [u]."""
-        return self._f.attractor
-
-    @property
-    def original(self) -> DynamicalSystem:
-        """The original dynamics f."""
-        return self._f
+        self._set_original(original)
 
     @property
     def n_points(self) -> int:
@@ -120,13 +101,7 @@ class OriginalDS:
 
     def add_demonstration(self, X: np.ndarray, Xdot: np.ndarray) -> int:
         """Check the pairs (shapes (N, d), [u] and [u/s]) and keep none: returns 0."""
-        X = as_points(X, self.dim, "X")
-        Xdot = as_points(Xdot, self.dim, "Xdot")
-        if X.shape[0] != Xdot.shape[0]:
-            raise InvalidInputError(
-                "X and Xdot must have the same number of rows, "
-                f"got {X.shape[0]} and {Xdot.shape[0]}"
-            )
+        self._check_pairs(X, Xdot)
         return 0
 
     def __repr__(self) -> str:

@@ -25,13 +25,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from lmds._model import OnOriginal
 from lmds._validation import as_point, as_points, positive_scalar
 from lmds.dynamics import DynamicalSystem
 from lmds.exceptions import InvalidInputError
 
 
-class GMRLearner:
+class GMRLearner(OnOriginal):
     """xdot = GMR(x), re-fitted on every pair seen after each ``add_demonstration``.
+
+    :attr:`attractor` is f's, not necessarily an attractor of the fitted regression.
 
     Args:
         original: the original dynamics f, used only before any data arrives.
@@ -52,10 +55,7 @@ class GMRLearner:
         reg_covar: float = 1e-5,
         n_iter: int = 100,
     ) -> None:
-        if not isinstance(original, DynamicalSystem):
-            raise InvalidInputError(
-                f"original must be an lmds DynamicalSystem, got {type(original).__name__}"
-            )
+        self._set_original(original)
         for name, v in (("n_components", n_components), ("n_iter", n_iter), ("seed", seed)):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
                 raise InvalidInputError(f"{name} must be an integer, got {v!r}")
@@ -65,29 +65,12 @@ class GMRLearner:
             )
         if seed < 0:
             raise InvalidInputError(f"seed must be >= 0, got {seed}")
-        self._f = original
-        self._dim = original.dim
         self._K = int(n_components)
         self._seed = int(seed)
         self._reg = positive_scalar(reg_covar, "reg_covar")
         self._n_iter = int(n_iter)
         self._Z = np.empty((0, 2 * self._dim))
         self._fitted = False
-
-    @property
-    def dim(self) -> int:
-        """State dimension d."""
-        return self._dim
-
-    @property
-    def attractor(self) -> np.ndarray:
-        """x*, shape (d,) [u], the attractor of f (not necessarily one of the GMR)."""
-        return self._f.attractor
-
-    @property
-    def original(self) -> DynamicalSystem:
-        """The original dynamics f."""
-        return self._f
 
     @property
     def n_points(self) -> int:
@@ -109,13 +92,7 @@ class GMRLearner:
         Returns:
             N, the number of pairs stored (every pair is kept).
         """
-        X = as_points(X, self._dim, "X")
-        Xdot = as_points(Xdot, self._dim, "Xdot")
-        if X.shape[0] != Xdot.shape[0]:
-            raise InvalidInputError(
-                "X and Xdot must have the same number of rows, "
-                f"got {X.shape[0]} and {Xdot.shape[0]}"
-            )
+        X, Xdot = self._check_pairs(X, Xdot)
         if len(X) == 0:
             return 0
         self._Z = np.concatenate([self._Z, np.hstack([X, Xdot])])
