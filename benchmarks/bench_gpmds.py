@@ -58,7 +58,7 @@ def new_model() -> GPMDS:
 
 def refit_selection(model: GPMDS, X: np.ndarray, V: np.ndarray) -> np.ndarray:
     """The baseline: the same selection rule, refactorising K for every candidate."""
-    idx, Y = model._targets(X, V, unwrap="end")
+    idx, Y = model._shape.targets(X, V, unwrap="end")
     hp = model.hyperparameters
     p = model._p
     kept_x: list[np.ndarray] = []
@@ -80,7 +80,7 @@ def refit_selection(model: GPMDS, X: np.ndarray, V: np.ndarray) -> np.ndarray:
 
 def one_at_a_time_refit(model: GPMDS, X: np.ndarray, V: np.ndarray) -> None:
     """The baseline: refactorise after each added point, then query."""
-    idx, Y = model._targets(X, V, unwrap="none")
+    idx, Y = model._shape.targets(X, V, unwrap="none")
     hp = model.hyperparameters
     f = model.original
     for m in range(1, len(idx) + 1):

@@ -57,17 +57,12 @@ from lmds import _gpmds_io, rotations
 from lmds._gp import IncrementalGP
 from lmds._gpmds_io import FORMAT_VERSION
 from lmds._model import OnOriginalWithGP
+from lmds._modulation import MIN_SPEED, ModulationShape, rodrigues_apply
 from lmds._validation import as_point, as_points, positive_scalar
 from lmds.dynamics import DynamicalSystem
 from lmds.exceptions import InvalidInputError
 
 __all__ = ["FORMAT_VERSION", "GPMDS", "MIN_SPEED", "Hyperparameters", "ModulationParameters"]
-
-#: Width of the band above ``kappa_floor`` in which the floor map bends.
-_FLOOR_BAND = 0.1
-
-#: Pairs whose |f(x)| or |xdot| is at most this [u/s] have no direction and are skipped.
-MIN_SPEED = 1e-9
 
 
 class ModulationParameters(NamedTuple):
@@ -144,33 +139,16 @@ class GPMDS(OnOriginalWithGP):
         if self._dim < 2:
             raise InvalidInputError(f"GP-MDS needs dim >= 2, got {self._dim}")
         self._p = rotations.num_params(self._dim)
-        r0 = positive_scalar(min_attractor_distance, "min_attractor_distance", allow_zero=True)
-        r_id = r0 / 2 if identity_radius is None else float(identity_radius)
-        if r0 == 0.0 and r_id != 0.0:
-            raise InvalidInputError(
-                f"identity_radius must be 0 when min_attractor_distance is 0, got {identity_radius}"
-            )
-        if r0 > 0.0 and not (0.0 <= r_id < r0):
-            # r_id == r0 would switch the modulation on in a jump at |x - x*| = r0
-            raise InvalidInputError(
-                f"identity_radius must be in [0, min_attractor_distance={r0}) (the blend "
-                f"between them must have non-zero width), got {identity_radius}"
-            )
-        floor = float(kappa_floor)
-        if not (-1.0 < floor < 0.0):
-            raise InvalidInputError(f"kappa_floor must be in (-1, 0), got {kappa_floor}")
-        kmax = positive_scalar(kappa_max, "kappa_max")
+        self._shape = ModulationShape(
+            original, min_attractor_distance, identity_radius, kappa_floor, kappa_max
+        )
+        self._r_id = self._shape.r_id
         self._sel = {
             "angle_tol": positive_scalar(angle_tol, "angle_tol", allow_zero=True),
             "speed_tol": None
             if speed_tol is None
             else positive_scalar(speed_tol, "speed_tol", allow_zero=True),
         }
-        self._r0 = r0
-        self._r_id = r_id
-        self._floor = floor
-        self._band = min(_FLOOR_BAND, -floor / 2)
-        self._kmax = kmax
         self._max_speed = None if max_speed is None else positive_scalar(max_speed, "max_speed")
         self._gp = IncrementalGP(self._dim, self._p + 1, lengthscale, signal_var, noise_var)
 
@@ -195,10 +173,10 @@ class GPMDS(OnOriginalWithGP):
             noise_var=gp.sn2,
             angle_tol=self._sel["angle_tol"],
             speed_tol=self._sel["speed_tol"],
-            min_attractor_distance=self._r0,
-            identity_radius=self._r_id,
-            kappa_floor=self._floor,
-            kappa_max=self._kmax,
+            min_attractor_distance=self._shape.r0,
+            identity_radius=self._shape.r_id,
+            kappa_floor=self._shape.floor,
+            kappa_max=self._shape.kmax,
             max_speed=self._max_speed,
         )
 
@@ -231,31 +209,6 @@ class GPMDS(OnOriginalWithGP):
             gp.refactorise()
 
     # ------------------------------------------------------------------ training
-    def _targets(self, X: np.ndarray, Xdot: np.ndarray, unwrap: str) -> tuple[np.ndarray, ...]:
-        """Valid rows and their targets (theta..., kappa) for pairs (X, Xdot)."""
-        F = self._f.velocity_batch(X)
-        nf = np.linalg.norm(F, axis=1)
-        nv = np.linalg.norm(Xdot, axis=1)
-        dist = np.linalg.norm(X - self._f.attractor, axis=1)
-        valid = (nf > MIN_SPEED) & (nv > MIN_SPEED) & (dist >= self._r0) & np.isfinite(nf)
-        idx = np.flatnonzero(valid)
-        F, V = F[idx], Xdot[idx]
-        kappa = np.clip(nv[idx] / nf[idx] - 1.0, self._floor, self._kmax)
-        if self._dim == 2:
-            cross = F[:, 0] * V[:, 1] - F[:, 1] * V[:, 0]
-            dot = np.einsum("ij,ij->i", F, V)
-            phi = np.arctan2(cross, dot)
-            phi[phi == -math.pi] = math.pi
-            if unwrap == "end":
-                phi = rotations.unwrap_from_end(phi)
-            elif unwrap == "start":
-                phi = np.unwrap(phi)
-            theta = phi[:, None]
-        else:
-            theta = np.array([rotations.minimal_rotation(a, b) for a, b in zip(F, V, strict=True)])
-            theta = theta.reshape(len(idx), self._p)
-        return idx, np.column_stack([theta, kappa])
-
     def add_demonstration(self, X: np.ndarray, Xdot: np.ndarray, *, unwrap: str = "end") -> int:
         """Add a demonstration with the sparse, in-order data selection of LMDS.
 
@@ -287,7 +240,7 @@ class GPMDS(OnOriginalWithGP):
         if unwrap not in ("end", "start", "none"):
             raise InvalidInputError(f"unwrap must be 'end', 'start' or 'none', got {unwrap!r}")
         X, Xdot = self._check_pairs(X, Xdot)
-        idx, Y = self._targets(X, Xdot, unwrap=unwrap)
+        idx, Y = self._shape.targets(X, Xdot, unwrap=unwrap)
         atol = self._sel["angle_tol"]
         stol = self._sel["speed_tol"]
         p = self._p
@@ -297,7 +250,7 @@ class GPMDS(OnOriginalWithGP):
             err = np.abs(dth[:, 0]) if p == 1 else np.sqrt(np.einsum("ij,ij->i", dth, dth))
             bad = err > atol
             if stol is not None:
-                bad |= np.abs(self._floor_array(preds[:, p]) - targets[:, p]) > stol
+                bad |= np.abs(self._shape.floor_array(preds[:, p]) - targets[:, p]) > stol
             return bad
 
         return self._gp.add_selected(X[idx], Y, mispredicted)
@@ -316,7 +269,7 @@ class GPMDS(OnOriginalWithGP):
             The number of pairs added.
         """
         X, Xdot = self._check_pairs(X, Xdot)
-        idx, Y = self._targets(X, Xdot, unwrap="none")
+        idx, Y = self._shape.targets(X, Xdot, unwrap="none")
         self._gp.add_all(X[idx], Y)
         return len(idx)
 
@@ -325,66 +278,20 @@ class GPMDS(OnOriginalWithGP):
         self._gp.clear()
 
     # ------------------------------------------------------------------ queries
-    def _floor_map(self, k: float) -> float:
-        lo = self._floor + self._band
-        if k >= lo:
-            return k
-        return self._floor + self._band * math.exp((k - lo) / self._band)
+    def _params(self, x: np.ndarray) -> tuple[np.ndarray, float] | None:
+        """(theta, kappa) at x, or None where M == I exactly (no data, or b(x) == 0).
 
-    def _floor_array(self, k: np.ndarray) -> np.ndarray:
-        """The floor map of :meth:`_floor_map` on an array of raw kappa values (a copy)."""
-        k = np.array(k, dtype=float)
-        lo = self._floor + self._band
-        low = k < lo
-        k[low] = self._floor + self._band * np.exp((k[low] - lo) / self._band)
-        return k
-
-    def _blend(self, x: np.ndarray) -> float:
-        """The radial factor at one point (the same operations as :meth:`_blend_batch`)."""
-        es = (x - self._f.attractor).tolist()
-        d2 = es[0] * es[0]
-        for e in es[1:]:
-            d2 += e * e
-        dist = math.sqrt(d2)
-        if dist <= self._r_id:
-            return 0.0
-        if dist >= self._r0:
-            return 1.0
-        t = (dist - self._r_id) / (self._r0 - self._r_id)
-        return t * t * t * (t * (6.0 * t - 15.0) + 10.0)
-
-    def _blend_batch(self, X: np.ndarray) -> np.ndarray:
-        """The radial factor at points X, shape (N, d): 0 within r_id, 1 from r0 on."""
-        E = X - self._f.attractor
-        d2 = E[:, 0] * E[:, 0]
-        for j in range(1, self._dim):
-            d2 += E[:, j] * E[:, j]
-        dist = np.sqrt(d2)
-        b = np.ones(len(dist))
-        mid = (dist > self._r_id) & (dist < self._r0)
-        t = (dist[mid] - self._r_id) / (self._r0 - self._r_id)
-        b[mid] = t * t * t * (t * (6.0 * t - 15.0) + 10.0)
-        b[dist <= self._r_id] = 0.0
-        return b
-
-    def _raw(self, x: np.ndarray) -> np.ndarray | None:
-        """Raw GP means at x (theta..., kappa), or None without training data.
-
-        Where every kernel value is 0 the means are exactly 0, and so M == I exactly.
+        Where every kernel value is 0 the GP means are exactly 0, and so M == I exactly.
         """
         gp = self._gp
         if gp.n == 0:
             return None
-        return gp.wendland(gp.sqdist_point(x)) @ gp.alpha_s
-
-    def _params(self, x: np.ndarray) -> tuple[np.ndarray, float] | None:
-        raw = self._raw(x)
-        if raw is None:
-            return None
-        b = self._blend(x)
+        shape = self._shape
+        b = shape.blend(x)
         if b == 0.0:
             return None
-        kappa = b * self._floor_map(float(raw[self._p]))
+        raw = gp.wendland(gp.sqdist_point(x)) @ gp.alpha_s
+        kappa = b * shape.floor_map(float(raw[self._p]))
         return raw[: self._p] * b, kappa
 
     def parameters(self, x: np.ndarray) -> ModulationParameters:
@@ -417,7 +324,7 @@ class GPMDS(OnOriginalWithGP):
                 f0, f1 = f[0], f[1]
                 f = np.array([s * (c * f0 - sn * f1), s * (sn * f0 + c * f1)])
             elif self._dim == 3:
-                f = _rodrigues_apply(theta, f, s)
+                f = rodrigues_apply(theta, f, s)
             else:
                 f = s * (rotations.rotation_matrix(theta, self._dim) @ f)
         return self._cap(f)
@@ -442,8 +349,8 @@ class GPMDS(OnOriginalWithGP):
 
     def _params_batch(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         out = self._gp.mean_batch(X)
-        out[:, self._p] = self._floor_array(out[:, self._p])
-        out *= self._blend_batch(X)[:, None]
+        out[:, self._p] = self._shape.floor_array(out[:, self._p])
+        out *= self._shape.blend_batch(X)[:, None]
         return out[:, : self._p], out[:, self._p].copy()
 
     def velocity_batch(self, X: np.ndarray) -> np.ndarray:
@@ -493,25 +400,6 @@ class GPMDS(OnOriginalWithGP):
             f"GPMDS(original={self._f!r}, n_points={self._gp.n}, "
             f"lengthscale={self._gp.lengthscale}, locality_radius={self._gp.c:.4g})"
         )
-
-
-def _rodrigues_apply(theta: np.ndarray, v: np.ndarray, scale: float) -> np.ndarray:
-    """``scale * R(theta) v`` in 3-D by Rodrigues' formula, on Python floats (one point)."""
-    tx, ty, tz = theta.tolist()
-    phi = math.sqrt(tx * tx + ty * ty + tz * tz)
-    if phi < rotations.SMALL_ANGLE:
-        return v * scale
-    kx, ky, kz = tx / phi, ty / phi, tz / phi
-    vx, vy, vz = v.tolist()
-    c, s = math.cos(phi), math.sin(phi)
-    kv = (kx * vx + ky * vy + kz * vz) * (1.0 - c)
-    return np.array(
-        [
-            scale * (vx * c + (ky * vz - kz * vy) * s + kx * kv),
-            scale * (vy * c + (kz * vx - kx * vz) * s + ky * kv),
-            scale * (vz * c + (kx * vy - ky * vx) * s + kz * kv),
-        ]
-    )
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:

@@ -203,7 +203,7 @@ def test_bad_hyperparameters(kwargs):
 
 def naive_selection(model, X, V):
     """One-at-a-time selection with a full solve per candidate (the reference)."""
-    idx, Y = model._targets(X, V, unwrap="end")
+    idx, Y = model._shape.targets(X, V, unwrap="end")
     hp = model.hyperparameters
     keep_X, keep_Y = [], []
     for j, i in enumerate(idx):
@@ -213,7 +213,7 @@ def naive_selection(model, X, V):
             pred = model._gp.kernel_matrix(X[i : i + 1], A)[0] @ np.linalg.solve(
                 K, np.array(keep_Y)
             )
-            kappa = model._floor_array(pred[1:])[0]  # the kappa the model would serve
+            kappa = model._shape.floor_array(pred[1:])[0]  # the kappa the model would serve
             if abs(pred[0] - Y[j, 0]) <= hp.angle_tol and abs(kappa - Y[j, 1]) <= hp.speed_tol:
                 continue
         keep_X.append(X[i])

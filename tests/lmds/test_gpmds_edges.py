@@ -189,7 +189,7 @@ def test_selection_decides_on_the_floored_kappa_the_model_predicts():
     m = GPMDS(f, lengthscale=0.1, noise_var=1e-4)
     assert m.add_demonstration(X, V) == 2  # the third pair is not kept
     np.testing.assert_array_equal(m.X, X[:2])
-    raw = m._raw(X[2])[1]
+    raw = m._gp.mean(X[2])[1]
     assert raw == pytest.approx(-0.9602, abs=1e-4)  # raw error 0.26 > speed_tol
     kappa = m.parameters(X[2]).kappa
     assert kappa == pytest.approx(-0.8798, abs=1e-4)  # what the model serves: error 0.18
@@ -203,7 +203,7 @@ def test_floor_reached_exactly_about_35_band_widths_below(floor):
     m = GPMDS(LinearDS(np.zeros(2)), kappa_floor=floor)
     band = min(0.1, -floor / 2)
     lo = floor + band
-    k = m._floor_array(np.array([lo, lo + 1e-3, lo - 1e-9, lo - 30 * band, lo - 40 * band]))
+    k = m._shape.floor_array(np.array([lo, lo + 1e-3, lo - 1e-9, lo - 30 * band, lo - 40 * band]))
     assert k[0] == lo and k[1] == lo + 1e-3  # the identity above floor + band
     assert floor < k[2] < lo - 1e-9 + 1e-15  # bends just below
     assert k[3] > floor  # 30 band widths below: still strictly above the floor
@@ -212,7 +212,7 @@ def test_floor_reached_exactly_about_35_band_widths_below(floor):
     half_ulp = (abs(floor) - np.nextafter(abs(floor), 0.0)) / 2
     w = math.log(band / half_ulp)
     assert 33 < w < 37
-    k = m._floor_array(np.array([lo - (w - 0.5) * band, lo - (w + 0.5) * band]))
+    k = m._shape.floor_array(np.array([lo - (w - 0.5) * band, lo - (w + 0.5) * band]))
     assert k[0] > floor and k[1] == floor
 
 
