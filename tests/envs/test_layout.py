@@ -18,11 +18,9 @@ REPO = Path(__file__).resolve().parents[2]
 MAX_LINES = 500
 MAX_CLASS_LINES = 300
 
-# Older lmds modules above the limit, outside the envs restructuring (kept visible here).
-_LMDS_OVERSIZE = {"lmds/gpmds.py", "lmds/lasa.py"}
 # Not yet split far enough: capped at today's size so they can only shrink.
 _PENDING_FILES: dict[str, int] = {}
-_PENDING_CLASSES = {"RerunHook": 326}
+_PENDING_CLASSES = {"RerunHook": 326, "GPMDS": 308}
 
 LAYERS = (
     "envs.robot",
@@ -78,16 +76,14 @@ def test_the_layout_is_as_documented():
 @pytest.mark.parametrize("path", _sources("envs", "lmds"), ids=lambda p: str(p.relative_to(REPO)))
 def test_no_source_file_is_over_500_lines(path):
     rel = str(path.relative_to(REPO))
-    if rel in _LMDS_OVERSIZE:
-        pytest.skip(f"{rel}: an lmds module outside the envs restructuring")
     n = len(path.read_text().splitlines())
     assert n <= max(MAX_LINES, _PENDING_FILES.get(rel, 0)), (
         f"{rel} has {n} lines (at most {MAX_LINES}); split it by responsibility"
     )
 
 
-@pytest.mark.parametrize("path", _sources("envs"), ids=lambda p: str(p.relative_to(REPO)))
-def test_no_class_in_envs_is_over_300_lines(path):
+@pytest.mark.parametrize("path", _sources("envs", "lmds"), ids=lambda p: str(p.relative_to(REPO)))
+def test_no_class_is_over_300_lines(path):
     tree = ast.parse(path.read_text())
     for node in ast.walk(tree):
         if isinstance(node, ast.ClassDef):
