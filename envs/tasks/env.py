@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
+from collections.abc import Callable
 from typing import Protocol
 
 import dm_env
@@ -22,9 +23,16 @@ from dm_env import specs
 from envs.exceptions import EnvsError, InvalidCommandError
 from envs.robot.controller import CartesianVelocityController, ControllerConfig
 from envs.robot.scene import build_scene, compile_scene
-from envs.tasks.base import MAX_ACTION, Intent, StepInfo, Task, Tracker
+from envs.tasks.base import MAX_ACTION, Intent, StepInfo, Task, TaskConfig, Tracker
 
-__all__ = ["TaskEnv", "Teacher"]
+__all__ = [
+    "TaskEnv",
+    "Teacher",
+    "arm_obstacle_contact",
+    "episode_end",
+    "may_stall",
+    "slow_time",
+]
 
 
 class Teacher(Protocol):
@@ -50,6 +58,76 @@ class Teacher(Protocol):
         self, t: float, x: np.ndarray, v: np.ndarray, clearance: float
     ) -> tuple[np.ndarray, bool]:
         """The velocity (3,) [m/s] to command at time ``t`` [s], and whether it drives."""
+
+
+def arm_obstacle_contact(geom_pairs: np.ndarray, is_arm: np.ndarray, is_obs: np.ndarray) -> bool:
+    """Whether any contact joins an arm geom and an obstacle geom, in either order.
+
+    Args:
+        geom_pairs: the geom ids of each contact, shape (n, 2) (MuJoCo's
+            ``data.contact.geom[:ncon]``; a pair may come in either order).
+        is_arm: per geom id, whether it is an arm collision geom, shape (ngeom,).
+        is_obs: per geom id, whether it is an obstacle geom, shape (ngeom,).
+    """
+    g = np.asarray(geom_pairs, dtype=int).reshape(-1, 2)
+    a, b = g[:, 0], g[:, 1]
+    hit = (is_arm[a] & is_obs[b]) | (is_obs[a] & is_arm[b])
+    return bool(hit.any())
+
+
+def slow_time(previous: float, velocity: np.ndarray, dt: float, stall_speed: float) -> float:
+    """Time [s] the end effector has moved slower than ``stall_speed`` [m/s], after a step.
+
+    Args:
+        previous: the slow time before the step [s].
+        velocity: the achieved end-effector velocity of the step, (3,) [m/s].
+        dt: the control period [s].
+        stall_speed: the stall threshold [m/s].
+    """
+    speed = math.sqrt(float(velocity @ velocity))
+    return previous + dt if speed < stall_speed else 0.0
+
+
+def may_stall(teacher: Teacher | None, t: float, engage_after: float) -> bool:
+    """Whether a stall may end the episode at time ``t`` [s]: not while a teacher drives,
+    nor while one with budget left waits for the intent to engage (``engage_after`` [s]).
+    """
+    if teacher is None or not teacher.enabled:
+        return True
+    return not teacher.active and not (teacher.time_used < teacher.budget and t < engage_after)
+
+
+def episode_end(
+    tracker: Tracker,
+    t: float,
+    slow: float,
+    config: TaskConfig,
+    may_stall: Callable[[], bool],
+) -> tuple[bool, str]:
+    """The episode rules after a step: whether the episode ends, and its failure reason.
+
+    In order: the tracker is done (success, or the tracker's failure); the end effector
+    has been slow for ``config.stall_time`` and ``may_stall()`` (no teacher could still
+    step in): ``"stalled"``; the time ``t`` has reached ``config.time_limit``:
+    ``"time limit"`` unless the tracker has succeeded.
+
+    Args:
+        tracker: the episode's tracker (after its update).
+        t: episode time after the step [s].
+        slow: the slow time (:func:`slow_time`) [s].
+        config: the task config (``stall_time``, ``time_limit``).
+        may_stall: whether a stall may end the episode now (called only when slow).
+
+    Returns:
+        (done, failure), failure ``""`` on success or while the episode goes on.
+    """
+    if tracker.done:
+        return True, "" if tracker.success else getattr(tracker, "failure", "failed")
+    if slow >= config.stall_time and may_stall():
+        return True, "stalled"
+    if t >= config.time_limit - 1e-9:
+        return True, "" if tracker.success else "time limit"
+    return False, ""
 
 
 class TaskEnv(dm_env.Environment):
@@ -190,17 +268,13 @@ class TaskEnv(dm_env.Environment):
         tracker = self._tracker
         assert tracker is not None
         tracker.update(t_new, x_new, self._v, contact)
-        speed = math.sqrt(float(self._v @ self._v))
-        self._slow_time = self._slow_time + self._dt if speed < task.config.stall_speed else 0.0
-        if tracker.done:
+        self._slow_time = slow_time(self._slow_time, self._v, self._dt, task.config.stall_speed)
+        done, failure = episode_end(
+            tracker, t_new, self._slow_time, task.config, lambda: self._may_stall(t_new)
+        )
+        if done:
             self._done = True
-            self.failure = "" if tracker.success else getattr(tracker, "failure", "failed")
-        elif self._slow_time >= task.config.stall_time and self._may_stall(t_new):
-            self._done = True
-            self.failure = "stalled"
-        elif t_new >= task.config.time_limit - 1e-9:
-            self._done = True
-            self.failure = "" if tracker.success else "time limit"
+            self.failure = failure
         nc = math.sqrt(float(cmd @ cmd))
         self._info = StepInfo(
             t_new,
@@ -255,12 +329,7 @@ class TaskEnv(dm_env.Environment):
     # ------------------------------------------------------------------ internals
     def _may_stall(self, t: float) -> bool:
         """A stall ends the episode unless a teacher could still step in."""
-        teacher = self.teacher
-        if teacher is None or not teacher.enabled:
-            return True
-        return not teacher.active and not (
-            teacher.time_used < teacher.budget and t < self.intent.engage_after
-        )
+        return may_stall(self.teacher, t, self.intent.engage_after)
 
     def _observation(self) -> OrderedDict[str, np.ndarray]:
         return OrderedDict(
@@ -284,10 +353,7 @@ class TaskEnv(dm_env.Environment):
         n = self.data.ncon
         if n == 0 or self._obs_ids.size == 0:
             return False
-        g = self.data.contact.geom[:n]
-        a, b = g[:, 0], g[:, 1]
-        hit = (self._is_arm[a] & self._is_obs[b]) | (self._is_obs[a] & self._is_arm[b])
-        return bool(hit.any())
+        return arm_obstacle_contact(self.data.contact.geom[:n], self._is_arm, self._is_obs)
 
     def _drive_to(self, target: np.ndarray, *, final: bool) -> None:
         """Move the end effector to ``target`` with a proportional law (unrecorded)."""
