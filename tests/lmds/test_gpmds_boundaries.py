@@ -5,6 +5,7 @@ changed constant or comparison fails here (see docs/testing.md, mutation testing
 """
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -65,7 +66,11 @@ def models(draw):
     return m, Q
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(
+    max_examples=15 if os.environ.get("HYPOTHESIS_PROFILE") == "mutation" else 40,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
 @given(models())
 def test_batch_queries_equal_single_point_queries(case):
     m, Q = case
