@@ -294,9 +294,12 @@ def test_saved_model_holds_float64_state_and_reloads_bit_for_bit(tmp_path):
 
 def test_anti_parallel_2d_target_angle_is_plus_pi():
     f = LinearDS(np.zeros(2), gain=1.0)
+    # f(1, -0) = (-1, 0) against (1, 0): the cross product is -0.0 and arctan2 gives -pi,
+    # which the targets map to +pi (angles in (-pi, pi])
+    X = np.array([[1.0, -0.0]])
+    V = np.array([[1.0, 0.0]])
+    F = f.velocity_batch(X)
+    assert np.arctan2(F[0, 0] * V[0, 1] - F[0, 1] * V[0, 0], F[0] @ V[0]) == -math.pi
     m = GPMDS(f)
-    # f(1, 0) = (-1, -0.0): arctan2 of the cross product -0.0 gives -pi, mapped to +pi
-    X = np.array([[1.0, 0.0], [-1.0, 0.0]])
-    V = np.array([[1.0, 0.0], [-1.0, 0.0]])
-    assert m.add_points(X, V) == 2
-    np.testing.assert_array_equal(m.targets[:, 0], [math.pi, math.pi])
+    assert m.add_points(X, V) == 1
+    assert m.targets[0, 0] == math.pi

@@ -214,11 +214,17 @@ def test_minimal_rotation_degenerate_cases(dim):
     np.testing.assert_allclose(R @ u, -u, atol=1e-12)
     w = rotations.perpendicular(u)
     assert abs(w @ u) < 1e-15 and np.linalg.norm(w) == pytest.approx(1.0)
+    g = np.array([3.0, -1.0, 0.5, 2.0])[:dim]  # the least aligned axis is the third
+    w = rotations.perpendicular(g)
+    e = np.zeros(dim)
+    e[2] = 1.0
+    h = g / np.linalg.norm(g)
+    np.testing.assert_allclose(w, (e - h * h[2]) / np.linalg.norm(e - h * h[2]), rtol=1e-14)
     with pytest.raises(InvalidInputError):
         rotations.minimal_rotation(u, np.full(dim, np.nan))
     with pytest.raises(InvalidInputError):
         rotations.minimal_rotation(u, np.zeros(dim + 1))
-    with pytest.raises(InvalidInputError):
+    with pytest.raises(InvalidInputError, match="non-zero vector"):
         rotations.perpendicular(np.zeros(dim))
 
 
