@@ -10,6 +10,7 @@ from __future__ import annotations
 import fnmatch
 import json
 import sys
+import time
 from pathlib import Path
 
 GLOBS = {
@@ -37,7 +38,12 @@ NO_TESTS = {5, 33}  # no test reaches the function
 def main(targets: list[str]) -> int:
     results: dict[str, int | None] = {}
     for meta in Path("mutants").rglob("*.meta"):
-        results.update(json.loads(meta.read_text())["exit_code_by_key"])
+        for _ in range(20):  # mutmut rewrites the file while it runs
+            try:
+                results.update(json.loads(meta.read_text())["exit_code_by_key"])
+                break
+            except json.JSONDecodeError:
+                time.sleep(0.1)
     print(
         f"{'target':16} {'mutants':>7} {'killed':>6} {'survived':>8} {'no tests':>8} "
         f"{'unrun':>5} {'score':>6}"

@@ -70,6 +70,24 @@ def test_reach_contact_ends_the_episode_as_failed_even_at_the_target():
     assert tr.metrics()["contact"] is True and tr.time_to_target is None
 
 
+def test_reach_tracker_state_and_exact_tolerance():
+    tr = ReachTracker(np.zeros(3), 0.5)
+    assert (tr.success, tr.done, tr.failure, tr.contact_steps) == (False, False, "", 0)
+    assert tr.metrics() == {
+        "final_distance_m": math.inf,
+        "time_to_target_s": None,
+        "contact": False,
+        "path_length_m": 0.0,
+    }
+    for k, x in enumerate(([3.0, 0, 0], [3.0, 4.0, 0], [0.0, 4.0, 0], [0.5, 0, 0])):
+        tr.update(0.1 * k, np.array(x), np.zeros(3), False)
+    assert tr.metrics()["path_length_m"] == pytest.approx(4.0 + 3.0 + math.hypot(0.5, 4.0))
+    assert tr.final_distance == 0.5 and not tr.success  # exactly at the tolerance: not yet
+    tr.update(0.5, np.array([0.0, 0.0, 0.0]), np.zeros(3), True)
+    tr.update(0.6, np.array([0.0, 0.0, 0.0]), np.zeros(3), True)
+    assert tr.contact_steps == 2 and not tr.success
+
+
 # ------------------------------------------------------------------ polish
 def _feed(tracker, fn, duration, dt=POLISH_DT):
     t = 0.0
@@ -282,6 +300,8 @@ def test_contact_is_found_in_either_geom_order():
     # arm-arm, arm-table, obstacle-table: not a collision
     assert not arm_obstacle_contact(np.array([[1, 2], [2, 4], [4, 3], [3, 0]]), is_arm, is_obs)
     assert not arm_obstacle_contact(np.zeros((0, 2), dtype=int), is_arm, is_obs)
+    assert not arm_obstacle_contact([], is_arm, is_obs)  # no contacts as a plain list
+    assert arm_obstacle_contact([3, 1], is_arm, is_obs)  # one pair, flat
 
 
 XML = """
@@ -323,6 +343,8 @@ CFG = SimpleNamespace(stall_time=1.0, time_limit=8.0)
 
 def test_episode_ends_on_the_tracker_first():
     assert episode_end(_tracker(True, True), 0.1, 5.0, CFG, lambda: True) == (True, "")
+    stale = _tracker(True, True, "contact")  # success wins over a failure note
+    assert episode_end(stale, 0.1, 0.0, CFG, lambda: True) == (True, "")
     assert episode_end(_tracker(True, False, "contact"), 0.1, 0.0, CFG, lambda: True) == (
         True,
         "contact",
@@ -347,6 +369,7 @@ def test_stall_rule():
 def test_time_limit_rule():
     assert episode_end(_tracker(), 8.0, 0.0, CFG, lambda: True) == (True, "time limit")
     assert episode_end(_tracker(), 8.0 - 1e-10, 0.0, CFG, lambda: True) == (True, "time limit")
+    assert episode_end(_tracker(), 8.0 - 1e-9, 0.0, CFG, lambda: True) == (True, "time limit")
     assert episode_end(_tracker(), 8.0 - 0.002, 0.0, CFG, lambda: True) == (False, "")
     assert episode_end(_tracker(success=True), 8.0, 0.0, CFG, lambda: True) == (True, "")
     assert episode_end(_tracker(), 16.0, 0.0, CFG, lambda: True)[0]
@@ -355,6 +378,7 @@ def test_time_limit_rule():
 def test_slow_time_accumulates_below_the_stall_speed_only():
     assert slow_time(0.5, np.array([0.0, 0.0019, 0.0]), DT, 0.002) == pytest.approx(0.502)
     assert slow_time(0.5, np.array([0.0, 0.0021, 0.0]), DT, 0.002) == 0.0
+    assert slow_time(0.5, np.array([0.0, 0.002, 0.0]), DT, 0.002) == 0.0  # at the threshold
     assert slow_time(0.0, np.array([0.0012, 0.0012, 0.0012]), DT, 0.002) == 0.0  # |v| = 0.00208
     assert slow_time(0.0, np.array([0.0011, 0.0011, 0.0011]), DT, 0.002) == DT  # |v| = 0.0019
 
