@@ -18,6 +18,7 @@ import pytest
 from envs.exceptions import ConfigError
 from envs.tasks.base import FLANGE_RADIUS, Intent
 from envs.tasks.env import arm_obstacle_contact, episode_end, may_stall, slow_time
+from envs.tasks.lasa_arm import LasaTracker
 from envs.tasks.paths import ReferencePath
 from envs.tasks.polish import PolishTracker
 from envs.tasks.reach_obstacle import ReachTracker
@@ -121,6 +122,7 @@ def test_polish_height_tolerance(polish, dz, good):
     assert tr.success is good
     assert len(tr.cycles) >= 5
     assert tr.cycles[0]["max_height_error_m"] == pytest.approx(abs(dz), rel=1e-9)
+    assert abs(dz) <= tr.cycles[0]["max_error_m"] <= math.hypot(abs(dz), 5e-4)
 
 
 @pytest.mark.parametrize(("shift", "good"), [(0.0095, True), (-0.0095, True), (0.0106, False)])
@@ -213,6 +215,57 @@ def test_polish_a_bad_cycle_restarts_the_run(polish):
     assert all(cy["max_height_error_m"] < 0.003 for cy in tr.success_run)
 
 
+POLISH_KEYS = {
+    "cycles",
+    "good_cycles_in_a_row",
+    "period_s",
+    "period_spread",
+    "max_error_m",
+    "max_height_error_m",
+}
+
+
+def test_polish_tracker_state_and_metrics(polish):
+    tr = PolishTracker(polish)
+    assert (tr.success, tr.done, tr.failure, tr.success_run) == (False, False, "", [])
+    assert tr.metrics() == dict.fromkeys(POLISH_KEYS, None) | {
+        "cycles": 0,
+        "good_cycles_in_a_row": 0,
+    }
+    # 8 cycles, the 4th lifted off the surface: 4 good ones since, no success
+    good = _ellipse(polish, 2.5, dz=0.0028)
+    high = _ellipse(polish, 2.5, dz=0.004)
+    lifted = (3.0 + 3 * 2.5 + 0.5, 3.0 + 4 * 2.5 - 0.5)
+    _feed(tr, lambda t: high(t) if lifted[0] < t < lifted[1] else good(t), 3.0 + 8 * 2.5 + 0.1)
+    assert not tr.success and len(tr.cycles) == 8 and len(tr.run) == 4
+    m = tr.metrics()
+    assert set(m) == POLISH_KEYS
+    last = tr.cycles[-5:]
+    periods = [cy["period_s"] for cy in last]
+    assert m["cycles"] == 8 and m["good_cycles_in_a_row"] == 4
+    assert m["period_s"] == pytest.approx(np.mean(periods), rel=1e-12)
+    assert m["period_spread"] == pytest.approx(
+        (max(periods) - min(periods)) / np.mean(periods), rel=1e-9
+    )
+    assert m["max_height_error_m"] == pytest.approx(0.004, rel=1e-9)
+    assert m["max_error_m"] == max(cy["max_error_m"] for cy in last)
+    # the error combines the distance in the plane and the height
+    assert tr.cycles[0]["max_error_m"] >= 0.0028
+
+
+def test_polish_first_cycle_starts_at_the_transient_time(polish):
+    tr = PolishTracker(polish)
+    fn = _ellipse(polish, 2.0)
+    times = [0.0, 1.0, 2.0, 3.0] + [3.0 + 0.01 * k for k in range(1, 1201)]
+    for t in times:
+        tr.update(t, fn(t - 3.0), np.zeros(3), False)
+        if tr.done:
+            break
+    # the phase at t = 3 s is 0; one turn takes 2 s, reached at the sample t = 5 s
+    assert tr.cycles[0]["period_s"] == pytest.approx(2.0, abs=0.0101)
+    assert tr.success and tr.cycles[0]["period_s"] >= 2.0 - 1e-9
+
+
 # ------------------------------------------------------------------ lasa-arm
 @pytest.fixture(scope="module")
 def lasa():
@@ -288,6 +341,41 @@ def test_lasa_samples_every_fifth_step_and_the_last(lasa):
     assert tr.done
     np.testing.assert_array_equal(tr.path[-1], demo[first])
     assert len(tr.path) == first // 5 + 2
+
+
+def _fake_lasa(tolerance=0.5, path_tolerance=0.1):
+    demo = np.stack([np.linspace(2.0, 0.0, 50), np.zeros(50), np.zeros(50)], axis=1)
+    cfg = SimpleNamespace(success_tolerance=tolerance, path_tolerance=path_tolerance)
+    return SimpleNamespace(attractor=np.zeros(3), config=cfg, demo_points=demo), demo
+
+
+def test_lasa_tracker_state_and_exact_tolerances():
+    task, demo = _fake_lasa()
+    tr = LasaTracker(task, demo)
+    assert (tr.success, tr.done, tr.failure) == (False, False, "")
+    assert tr.metrics() == {
+        "final_distance_m": math.inf,
+        "mean_reference_distance_m": None,
+        "dtw_m": None,
+    }
+    tr.update(0.0, np.array([0.5, 0.0, 0.0]), np.zeros(3), False)  # exactly at the tolerance
+    assert not tr.done and tr.final_distance == 0.5
+    # a first step already converged: the path is that point twice, and it is scored
+    tr = LasaTracker(task, demo)
+    tr.update(0.0, np.array([0.25, 0.3, 0.0]), np.zeros(3), False)
+    assert tr.done and len(tr.path) == 2
+    assert tr.mrd == pytest.approx(0.3, rel=1e-3) and not tr.success  # 0.3 > 0.1
+    # a path exactly at the path tolerance succeeds
+    path = [np.array([x, 0.05, 0.0]) for x in np.linspace(2.0, 0.2, 200)]
+    probe = LasaTracker(task, demo)
+    for k, x in enumerate(path):
+        probe.update(k * DT, x, np.zeros(3), False)
+    mrd = probe.mrd
+    task.config.path_tolerance = mrd
+    exact = LasaTracker(task, demo)
+    for k, x in enumerate(path):
+        exact.update(k * DT, x, np.zeros(3), False)
+    assert exact.done and exact.mrd == mrd and exact.success
 
 
 # ------------------------------------------------------------------ contact
