@@ -266,3 +266,84 @@ def test_unwrap_from_end_is_anchored_at_the_last_angle():
     np.testing.assert_allclose(np.cos(out - phi), 1.0, atol=1e-12)  # multiples of 2 pi
     assert rotations.unwrap_from_end(np.array([])).size == 0
     assert rotations.unwrap_from_end(np.array([5.0]))[0] == pytest.approx(5.0 - 2 * math.pi)
+
+
+# ---------------------------------------------------------------- settings and messages
+
+
+def test_rollout_default_limits():
+    spin = Field(lambda x: np.array([-(x[1] - 2.0), x[0] - 1.0]), attractor=[1.0, 2.0])
+    res = rollout(spin, np.array([2.0, 2.0]))  # a circle round x*: runs to the horizon
+    assert res.status is RolloutStatus.HORIZON and res.times[-1] == pytest.approx(60.0)
+    assert np.all(np.diff(res.times) <= 0.25 + 1e-12)
+    assert res.final_distance == pytest.approx(1.0, abs=1e-4)
+    away = rollout(Field(lambda x: x - np.array([1.0, 2.0]), attractor=[1.0, 2.0]), [2.0, 2.0])
+    assert away.status is RolloutStatus.ESCAPED
+    assert away.final_distance == pytest.approx(8.0, abs=1e-9)
+    budget = rollout(spin, np.array([2.0, 2.0]), horizon=1e6)
+    assert budget.status is RolloutStatus.FAILED and budget.n_evaluations == 20_001
+
+
+def test_rollout_with_an_attractor_off_the_origin():
+    att = np.array([1.0, 2.0])
+    ds = LinearDS(att, gain=1.0)
+    near = rollout(ds, att + [0.005, 0.0])
+    assert near.n_evaluations == 0 and near.final_distance == pytest.approx(0.005)
+    res = rollout(ds, att + [1.0, 0.0], target_radius=0.1)
+    assert res.success and res.final_distance == pytest.approx(0.1, abs=1e-9)
+    assert res.times[-1] == pytest.approx(math.log(10.0), rel=1e-4)
+    bad = rollout(Field(lambda x: np.full(2, np.nan), attractor=att), att + [3.0, 4.0])
+    assert bad.status is RolloutStatus.FAILED and bad.final_distance == pytest.approx(5.0)
+
+
+@pytest.mark.parametrize(
+    ("method", "rtol", "atol", "max_step"),
+    [("RK23", 1e-3, 1e-4, 0.5), ("DOP853", 1e-9, 1e-12, 0.1)],
+)
+def test_rollout_passes_its_solver_settings(method, rtol, atol, max_step):
+    from scipy.integrate import solve_ivp
+
+    ds = Field(lambda x: np.array([-x[1], x[0]]) - 0.1 * x)
+    res = rollout(
+        ds,
+        np.array([1.0, 0.0]),
+        horizon=5.0,
+        method=method,
+        rtol=rtol,
+        atol=atol,
+        max_step=max_step,
+    )
+    ref = solve_ivp(
+        lambda t, x: np.array([-x[1], x[0]]) - 0.1 * x,
+        (0.0, 5.0),
+        np.array([1.0, 0.0]),
+        method=method,
+        rtol=rtol,
+        atol=atol,
+        max_step=max_step,
+    )
+    np.testing.assert_array_equal(res.times, ref.t)
+    np.testing.assert_array_equal(res.path, ref.y.T)
+    assert res.n_evaluations == ref.nfev
+
+
+def test_messages_name_the_bad_argument():
+    ds = LinearDS(np.zeros(2))
+    for kw, name in (
+        ({"horizon": 0.0}, "horizon"),
+        ({"target_radius": 0.0}, "target_radius"),
+        ({"escape_radius": -1.0}, "escape_radius"),
+    ):
+        with pytest.raises(InvalidInputError, match=name):
+            rollout(ds, np.array([1.0, 0.0]), **kw)
+    with pytest.raises(InvalidInputError, match="x0"):
+        rollout(ds, np.array([1.0, 0.0, 0.0]))
+    with pytest.raises(InvalidInputError, match="reference"):
+        metrics.mean_reference_distance(np.zeros((3, 2)), np.zeros((3, 3)))
+    with pytest.raises(InvalidInputError, match=r"path must have shape \(K, d\)"):
+        metrics.resample_by_arc_length(np.zeros((0, 2)))
+    with pytest.raises(InvalidInputError, match="n must be >= 2, got 1"):
+        metrics.resample_by_arc_length(np.zeros((3, 2)), n=1)
+    for a, b in ((np.zeros((3, 3)), np.zeros((3, 2))), (np.zeros((3, 2)), np.zeros((3, 3)))):
+        with pytest.raises(InvalidInputError, match="planar curves"):
+            metrics.swept_error_area(a, b)
