@@ -221,3 +221,41 @@ def test_recording_rate_follows_record_every(config):
         t.act(k * DT, off_path(0.05), np.zeros(3), np.inf)
     t.end_episode(10 * DT)
     assert len(t.episode_corrections[0].X) == 4  # steps 0, 3, 6, 9
+
+
+def test_state_before_the_first_episode(config):
+    t = ScriptedTeacher("perfect", config, np.random.default_rng(0), dt=DT)
+    assert t.active is False and t.time_used == 0.0 and t.interventions == 0
+    assert t.episode_corrections == [] and t.take_finished() == []
+    v = np.array([0.1, 0.0, 0.0])
+    out, on = t.act(0.0, off_path(0.05), v, 0.0)  # no intent yet: never acts
+    assert on is False and out is v
+    t.end_episode(1.0)
+    assert t.take_finished() == []
+
+
+def test_correction_time_counts_from_the_takeover(config):
+    config = dataclasses.replace(config, teacher_correction_time=0.1, teacher_budget=10.0)
+    t = teacher("perfect", config)
+    x = off_path(0.05)
+    assert not t.act(0.9, off_path(0.0), np.zeros(3), np.inf)[1]
+    on = [t.act(1.0 + k * DT, x, np.zeros(3), np.inf)[1] for k in range(51)]
+    assert all(on[:50]) and not on[50]  # from t = 1.0 s to 1.1 s
+    assert t.active is False
+    (c,) = t.take_finished()
+    assert c.start_time == 1.0 and c.duration == pytest.approx(0.1)
+
+
+def test_exact_contact_margin_does_not_trigger(config):
+    t = teacher("perfect", config)
+    assert not t.act(0.0, off_path(0.0), np.zeros(3), 0.02)[1]
+
+
+@pytest.mark.parametrize("profile", ["perfect", "late"])
+def test_profiles_without_noise_leave_the_generator_alone(config, profile):
+    rng = np.random.default_rng(9)
+    t = ScriptedTeacher(profile, config, rng, dt=DT)
+    t.begin_episode(Intent(ReferencePath(LINE)))
+    for k in range(20):
+        assert t.act(k * DT, off_path(0.05), np.zeros(3), np.inf)[1]
+    assert rng.random() == np.random.default_rng(9).random()
