@@ -334,11 +334,11 @@ def test_messages_name_the_bad_argument():
         ({"target_radius": 0.0}, "target_radius"),
         ({"escape_radius": -1.0}, "escape_radius"),
     ):
-        with pytest.raises(InvalidInputError, match=name):
+        with pytest.raises(InvalidInputError, match=rf"\b{name}\b"):
             rollout(ds, np.array([1.0, 0.0]), **kw)
-    with pytest.raises(InvalidInputError, match="x0"):
+    with pytest.raises(InvalidInputError, match=r"\bx0\b"):
         rollout(ds, np.array([1.0, 0.0, 0.0]))
-    with pytest.raises(InvalidInputError, match="reference"):
+    with pytest.raises(InvalidInputError, match=r"\breference\b"):
         metrics.mean_reference_distance(np.zeros((3, 2)), np.zeros((3, 3)))
     with pytest.raises(InvalidInputError, match=r"path must have shape \(K, d\)"):
         metrics.resample_by_arc_length(np.zeros((0, 2)))
