@@ -44,9 +44,14 @@ for name in "${ORDER[@]}"; do
   fi
 done
 
+mkdir -p mutants
 for name in "${ORDER[@]}"; do
+  echo "mutating $name (log: mutants/run-$name.log)"
   # shellcheck disable=SC2086  # the globs are split into arguments on purpose
-  .venv/bin/mutmut run --max-children "${JOBS:-1}" ${GLOBS[$name]} >/dev/null || true
+  if ! .venv/bin/mutmut run --max-children "${JOBS:-1}" ${GLOBS[$name]} \
+    >"mutants/run-$name.log" 2>&1; then
+    echo "mutmut failed on $name; see mutants/run-$name.log" >&2
+  fi
 done
 
 .venv/bin/python scripts/mutation_score.py "${ORDER[@]}"

@@ -347,3 +347,25 @@ def test_messages_name_the_bad_argument():
     for a, b in ((np.zeros((3, 3)), np.zeros((3, 2))), (np.zeros((3, 2)), np.zeros((3, 3)))):
         with pytest.raises(InvalidInputError, match="planar curves"):
             metrics.swept_error_area(a, b)
+
+
+def test_swept_error_area_equals_the_shoelace_sum():
+    path = np.array([[0.0, 1.0], [1.0, 2.0], [2.0, 2.5]])
+    demo = np.array([[0.0, 0.5], [1.0, 0.25], [2.0, 0.0]])
+    a = metrics.resample_by_arc_length(path, 7)
+    b = metrics.resample_by_arc_length(demo, 7)
+    total = 0.0
+    for i in range(6):
+        q = [a[i], a[i + 1], b[i + 1], b[i]]
+        s = sum(q[k][0] * q[(k + 1) % 4][1] - q[(k + 1) % 4][0] * q[k][1] for k in range(4))
+        total += 0.5 * abs(s)
+    assert metrics.swept_error_area(path, demo, n=7) == pytest.approx(total, rel=1e-12)
+    with pytest.raises(InvalidInputError, match=r"^swept_error_area is defined for planar"):
+        metrics.swept_error_area(np.zeros((3, 3)), demo)
+
+
+def test_final_distance_and_velocity_mse_edges():
+    path = np.array([[9.0, 9.0], [7.0, 7.0], [4.0, 6.0]])
+    assert metrics.final_distance(path, [1.0, 2.0]) == 5.0
+    with pytest.raises(InvalidInputError, match=r"X and Xdot must have one shape, got \(2, 2\)"):
+        metrics.velocity_mse(LinearDS(np.zeros(2)), np.zeros((2, 2)), np.zeros((3, 2)))
