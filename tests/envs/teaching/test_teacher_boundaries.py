@@ -179,7 +179,7 @@ def test_a_new_episode_resets_the_teacher(config):
     for k in range(10):
         t.act(k * DT, off_path(0.05), np.zeros(3), np.inf)
     t.begin_episode(Intent(ReferencePath(LINE)))
-    assert not t.active and t.time_used == 0.0 and t.interventions == 0
+    assert t.active is False and t.time_used == 0.0 and t.interventions == 0
     t.end_episode(1.0)
     assert t.take_finished() == [] and t.episode_corrections == []
 
@@ -221,6 +221,13 @@ def test_recording_rate_follows_record_every(config):
         t.act(k * DT, off_path(0.05), np.zeros(3), np.inf)
     t.end_episode(10 * DT)
     assert len(t.episode_corrections[0].X) == 4  # steps 0, 3, 6, 9
+
+
+def test_unknown_profile_lists_the_profiles(config):
+    from envs.exceptions import UnknownNameError
+
+    with pytest.raises(UnknownNameError, match="available: perfect, noisy, late, none$"):
+        ScriptedTeacher("lazy", config, np.random.default_rng(0))
 
 
 def test_state_before_the_first_episode(config):
