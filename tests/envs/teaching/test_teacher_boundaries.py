@@ -226,7 +226,7 @@ def test_recording_rate_follows_record_every(config):
 def test_unknown_profile_lists_the_profiles(config):
     from envs.exceptions import UnknownNameError
 
-    with pytest.raises(UnknownNameError, match="available: perfect, noisy, late, none$"):
+    with pytest.raises(UnknownNameError, match=r"available: perfect, noisy, late, none$"):
         ScriptedTeacher("lazy", config, np.random.default_rng(0))
 
 
