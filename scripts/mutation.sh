@@ -23,7 +23,7 @@ export HYPOTHESIS_PROFILE=mutation  # tests/conftest.py: fewer examples, no shri
 
 # target name -> mutant-name globs (module.x_function / module.xǁClassǁmethod)
 declare -A GLOBS=(
-  [gpmds]="lmds.gpmds.*"
+  [gpmds]="lmds.gpmds.* lmds._gp.* lmds._modulation.* lmds._gpmds_io.*"  # GP-MDS and its parts
   [rollout]="lmds.rollout.*"
   [metrics]="lmds.metrics.*"
   [rotations]="lmds.rotations.*"
