@@ -27,10 +27,12 @@ from typing import Any
 
 from envs.commands.common import (
     TASK_EPILOG,
+    add_learner_options,
     check_job,
     check_output_paths,
     collect_overrides,
     eprint,
+    learners_of,
     make_hook,
     non_negative_int,
     parse_sets,
@@ -51,12 +53,15 @@ def _add_lasa(sub: argparse._SubParsersAction) -> None:
     d = LasaSettings()
     p = sub.add_parser(
         "lasa",
-        help="LASA handwriting benchmark (lasa-rollouts-v4): GP-MDS vs the linear DS",
+        help="LASA handwriting benchmark (lasa-rollouts-v4): a learner vs the linear DS",
         description=(
-            "For each LASA shape, learn GP-MDS on the linear DS f(x) = -gain x from demos 0-4 "
-            "(normalised units), roll out from the protocol's 48 starts (12 ID, 36 OOD), and "
-            "report success rates, mean reference distance, DTW, held-out velocity MSE, points "
-            "kept, learning and query time; the same for the unmodulated linear DS."
+            "For each LASA shape, learn the learner (--learner, default GP-MDS) on the linear "
+            "DS f(x) = -gain x from demos 0-4 (normalised units), roll out from the protocol's "
+            "48 starts (12 ID, 36 OOD), and report success rates, mean reference distance, DTW, "
+            "held-out velocity MSE, points kept, learning and query time, and the stability "
+            "check (fraction of rollouts reaching x*, spurious attractors found); the same for "
+            "the unmodulated linear DS. --set sets the benchmark's GP-MDS settings (the "
+            "defaults of gpmds and gpmds-dense), --learner-set any setting of the learner."
         ),
     )
     p.add_argument(
@@ -83,6 +88,12 @@ def _add_lasa(sub: argparse._SubParsersAction) -> None:
         help="worker processes (default: 2, the machine's cores)",
     )
     p.add_argument("--rerun", metavar="PATH.rrd", help="write a rerun recording of the run")
+    add_learner_options(p)
+    p.add_argument(
+        "--no-stability",
+        action="store_true",
+        help="skip the stability check (reach fraction, spurious-attractor search)",
+    )
     p.set_defaults(func=_cmd_lasa)
 
 
@@ -110,9 +121,17 @@ def _cmd_lasa(args: argparse.Namespace) -> int:
         if n not in lasa.NAMES:
             raise UnknownNameError(f"unknown shape {n!r}; valid: {', '.join(lasa.NAMES)}")
     settings = LasaSettings().replace(**parse_sets(args.set))
+    chosen, overrides = learners_of(args)
+    learner = chosen[0] if chosen else "gpmds"
+    from lmds.lasa_benchmark import learner_settings
+
+    resolved = learner_settings(learner, settings, overrides)
+    if args.rerun and (learner != "gpmds" or overrides):
+        raise ConfigError("--rerun records the GP-MDS benchmark only; drop --learner/--rerun")
     check_output_paths([("--json", args.json), ("--rerun", args.rerun)], [("--plots", args.plots)])
     eprint(f"LASA benchmark (lasa-rollouts-v4): {len(names)} shape(s), {args.workers} worker(s)")
     eprint(f"settings: {vars(settings)}")
+    eprint(f"learner: {learner} {resolved}")
     print(TABLE_HEADER, flush=True)
     t0 = time.perf_counter()
 
@@ -122,7 +141,14 @@ def _cmd_lasa(args: argparse.Namespace) -> int:
         eprint(f"  [{done}/{total}] {res[0]['shape']} done, {time.perf_counter() - t0:.1f} s")
 
     results = run_benchmark(
-        names, settings, workers=args.workers, plots_dir=args.plots, progress=progress
+        names,
+        settings,
+        learner=learner,
+        learner_overrides=overrides or None,
+        stability=not args.no_stability,
+        workers=args.workers,
+        plots_dir=args.plots,
+        progress=progress,
     )
     wall = time.perf_counter() - t0
     summary = summarise(results)
@@ -130,17 +156,25 @@ def _cmd_lasa(args: argparse.Namespace) -> int:
     print("overall (mean over shapes; MSE median):")
     for method, s in summary.items():
         print(
-            f"  {method:<6} success ID {s['success_rate_id']:.1%} OOD {s['success_rate_ood']:.1%} "
+            f"  {method:<11} success ID {s['success_rate_id']:.1%} OOD {s['success_rate_ood']:.1%} "
             f"all {s['success_rate_all']:.1%} | MRD ID {s['mean_reference_distance_id']:.4f} "
             f"OOD {s['mean_reference_distance_ood']:.4f} | DTW {s['dtw']:.4f} | "
             f"MSE {s['velocity_mse_heldout_median']:.4f} | kept {s['points_kept_mean']:.0f} | "
             f"learn {s['learn_s_mean'] * 1e3:.0f} ms (max {s['learn_s_max'] * 1e3:.0f}) | "
             f"query {s['query_us_mean']:.1f} us"
+            + (
+                f" | reach {s['reach_fraction_mean']:.1%}, spurious {s['spurious_total']} "
+                f"in {s['shapes_with_spurious']} shape(s)"
+                if "reach_fraction_mean" in s
+                else ""
+            )
         )
     print(f"wall time {wall:.1f} s")
     doc = {
         "protocol": lasa.PROTOCOL,
         "settings": vars(settings),
+        "learner": learner,
+        "learner_settings": resolved,
         "results": results,
         "summary": summary,
         "wall_s": wall,
@@ -162,9 +196,10 @@ def _cmd_lasa(args: argparse.Namespace) -> int:
 def _add_list(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "list",
-        help="list the MuJoCo tasks, their arms and the teacher profiles",
+        help="list the MuJoCo tasks, their arms, the teacher profiles and the learners",
         description="List the registered tasks (versioned names), the arms each runs on "
-        "(default first) and the teacher profiles.",
+        "(default first), the teacher profiles and the learners (built-in and from the "
+        "lmds_bench.learners entry points) with their settings: default, type, unit.",
     )
     p.add_argument(
         "--keys",
@@ -191,6 +226,11 @@ def _cmd_list(args: argparse.Namespace) -> int:
             for key in config_keys(cls.config_class):
                 print(f"    {key}")
     print(f"teachers: {', '.join(PROFILES)}")
+    from lmds.learners import format_catalogue
+
+    print("learners (--learner NAME, --learner-set KEY=VALUE):")
+    for line in format_catalogue().splitlines():
+        print(f"  {line}")
     return 0
 
 
@@ -202,7 +242,8 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
         help="run one task: teacher-corrected episodes, then the held-out evaluation",
         description=(
             "Run the incremental loop on one task: training episodes in which the scripted "
-            "teacher corrects the policy and GP-MDS learns the corrections, until an episode "
+            "teacher corrects the policy and the learner (--learner, default GP-MDS) learns the "
+            "corrections, until an episode "
             "succeeds without intervention (or --episodes), then an evaluation without the "
             "teacher from the task's held-out starts. Prints progress and a summary; "
             "--json writes the full result."
@@ -236,6 +277,7 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--config", metavar="FILE.json", help="overrides from a JSON file")
     p.add_argument("--json", metavar="PATH", help="write the result as JSON (atomically)")
+    add_learner_options(p)
     p.add_argument("--rerun", metavar="PATH.rrd", help="write a rerun recording of the run")
     p.add_argument(
         "--rerun-slice",
@@ -254,11 +296,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.episodes is not None:
         overrides["max_episodes"] = args.episodes
     task = check_job(args.task, args.arm, args.teacher, overrides)
+    chosen, learner_settings = learners_of(args)
+    learner = chosen[0] if chosen else "gpmds"
     check_output_paths([("--json", args.json), ("--rerun", args.rerun)])
     hook = make_hook(args.rerun, slice_axis=args.rerun_slice)
     eprint(
-        f"{task.name} on {task.arm}, teacher {args.teacher}, seed {args.seed}, "
-        f"up to {task.config.max_episodes} training episode(s)"
+        f"{task.name} on {task.arm}, teacher {args.teacher}, learner {learner}, seed "
+        f"{args.seed}, up to {task.config.max_episodes} training episode(s)"
     )
     result = run_task(
         task.name,
@@ -268,6 +312,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         task.config,
         hook=hook,
         progress=eprint,
+        learner=learner,
+        learner_settings=learner_settings,
     )
     print(summary_line(result))
     for key, value in result["metrics"].items():
@@ -373,10 +419,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     from envs.exceptions import ConfigError, EnvsError
     from envs.exceptions import UnknownNameError as EnvsUnknownName
     from lmds._parallel import Interrupted, interrupt_handlers
-    from lmds.exceptions import InvalidInputError, LMDSError, ModelFormatError
+    from lmds.exceptions import InvalidInputError, LearnerLoadError, LMDSError, ModelFormatError
     from lmds.exceptions import UnknownNameError as LmdsUnknownName
 
-    bad_input = (ConfigError, EnvsUnknownName, InvalidInputError, LmdsUnknownName, ModelFormatError)
+    bad_input = (
+        ConfigError,
+        EnvsUnknownName,
+        InvalidInputError,
+        LmdsUnknownName,  # UnknownLearnerError too
+        LearnerLoadError,
+        ModelFormatError,
+    )
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)

@@ -37,8 +37,10 @@ RUNS: tuple[tuple[str, str, int], ...] = (
     ("lasa-arm-v1", "kuka", 0),
 )
 TEACHER = "perfect"
-#: result keys that hold wall-clock figures or the environment, not the run's outcome.
-EXCLUDED = ("timings", "versions")
+#: result keys that hold wall-clock figures or the environment, not the run's outcome,
+#: and the learner fields, which are newer than the references (all four are the default
+#: ``gpmds`` learner; :func:`derive` checks that).
+EXCLUDED = ("timings", "versions", "learner", "learner_settings")
 
 
 def run_key(task: str, arm: str, seed: int) -> str:
@@ -62,6 +64,8 @@ def derive(task: str, arm: str, seed: int) -> tuple[dict[str, Any], float]:
 
     t0 = time.perf_counter()
     result = run_task(task, arm, seed, TEACHER)
+    if result["learner"] != "gpmds":
+        raise RuntimeError(f"the references are of the gpmds learner, got {result['learner']!r}")
     return reference_record(result), time.perf_counter() - t0
 
 

@@ -11,10 +11,13 @@ from typing import Any
 
 __all__ = [
     "TASK_EPILOG",
+    "add_learner_options",
     "check_job",
+    "check_learner",
     "check_output_paths",
     "collect_overrides",
     "eprint",
+    "learners_of",
     "make_hook",
     "non_negative_int",
     "parse_sets",
@@ -33,14 +36,14 @@ def parse_value(text: str) -> Any:
         return text
 
 
-def parse_sets(items: Sequence[str]) -> dict[str, Any]:
+def parse_sets(items: Sequence[str], option: str = "--set") -> dict[str, Any]:
     from envs.exceptions import ConfigError
 
     out: dict[str, Any] = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
-            raise ConfigError(f"--set expects key=value, got {item!r}")
+            raise ConfigError(f"{option} expects key=value, got {item!r}")
         out[key.strip()] = parse_value(value.strip())
     return out
 
@@ -155,6 +158,59 @@ def check_job(task: str, arm: str | None, teacher: str, overrides: dict[str, Any
     return make_task(task, arm, overrides)
 
 
+def add_learner_options(p: argparse.ArgumentParser, several: bool = False) -> None:
+    """``--learner NAME`` (and with ``several``, ``--learners a,b``) and ``--learner-set``."""
+    p.add_argument(
+        "--learner",
+        metavar="NAME",
+        help="the learner (default gpmds); `lmds-bench list` prints the learners and settings",
+    )
+    if several:
+        p.add_argument(
+            "--learners",
+            metavar="A,B,...",
+            help="comma-separated learners, each run with every task, arm, teacher and seed",
+        )
+    p.add_argument(
+        "--learner-set",
+        metavar="KEY=VALUE",
+        action="append",
+        default=[],
+        help="a setting of the learner (repeatable; VALUE is JSON or a bare string; "
+        "it overrides the task's default)",
+    )
+
+
+def check_learner(name: str, settings: dict[str, Any]) -> None:
+    """Raise UnknownLearnerError / LearnerLoadError for an unknown learner or setting
+    (before anything runs)."""
+    from lmds.learners import resolve_settings
+
+    resolve_settings(name, **settings)
+
+
+def learners_of(args: argparse.Namespace) -> tuple[list[str], dict[str, Any]]:
+    """The learners named by ``--learner`` / ``--learners`` (checked) and the
+    ``--learner-set`` settings; ``([], {})`` when none is named."""
+    from envs.exceptions import ConfigError
+
+    names: list[str] = []
+    if getattr(args, "learner", None):
+        names.append(args.learner)
+    many = getattr(args, "learners", None)
+    if many is not None:
+        listed = [n.strip() for n in many.split(",") if n.strip()]
+        if not listed:
+            raise ConfigError("--learners names no learner; `lmds-bench list` prints them")
+        names += [n for n in listed if n not in names]
+    settings = parse_sets(args.learner_set, "--learner-set")
+    if settings and not names:
+        raise ConfigError("--learner-set needs --learner NAME (or --learners)")
+    for n in names:
+        check_learner(n, settings)
+    return names, settings
+
+
 def make_hook(path: str | None, slice_axis: str = "auto") -> Any:
     """A RerunHook writing ``path`` (None without a path); ``slice_axis`` is ``auto``,
     ``x``, ``y`` or ``z`` (the axis normal to the field slice)."""
@@ -180,7 +236,8 @@ def summary_line(r: dict[str, Any]) -> str:
     ets = r["episodes_to_success"]
     t = r["timings"]
     return (
-        f"{r['task']:<18} {r['arm']:<5} {r['teacher']:<8} seed {r['seed']:<3} "
+        f"{r['task']:<18} {r['arm']:<5} {r['teacher']:<8} {r.get('learner', 'gpmds'):<11} "
+        f"seed {r['seed']:<3} "
         f"success {'yes' if r['success'] else 'no ':<3} "
         f"episodes {'-' if ets is None else ets!s:<2} "
         f"eval {r['evaluation_success_rate']:.0%} "

@@ -3,8 +3,15 @@
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
-from envs.commands.common import TASK_EPILOG, collect_overrides, make_hook
+from envs.commands.common import (
+    TASK_EPILOG,
+    add_learner_options,
+    collect_overrides,
+    learners_of,
+    make_hook,
+)
 from envs.commands.sweep import RUN_OPTIONS_EPILOG, add_run_options, execute_spec
 from envs.sweep.summary import summarise_suite
 
@@ -35,6 +42,7 @@ def add_suite(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--rerun", metavar="PATH.rrd", help="rerun recording (runs one by one in this process)"
     )
+    add_learner_options(p, several=True)
     add_run_options(p, "results/suite")
     p.set_defaults(func=cmd_suite)
 
@@ -53,6 +61,7 @@ def cmd_suite(args: argparse.Namespace) -> int:
         arms=tuple(a for a in args.arms.split(",") if a),
         teachers=tuple(t for t in args.teachers.split(",") if t),
         overrides=overrides,
+        **_learner_fields(args),
     )
     hook = make_hook(args.rerun)
     status = execute_spec(args, spec, hook=hook)
@@ -61,3 +70,15 @@ def cmd_suite(args: argparse.Namespace) -> int:
 
         eprint(f"wrote {args.rerun}")
     return status
+
+
+def _learner_fields(args: argparse.Namespace) -> dict[str, Any]:
+    """``learners`` and ``learner_settings`` of the spec from ``--learner(s)`` and
+    ``--learner-set`` (the settings go to every learner named); ``{}`` when none is."""
+    names, settings = learners_of(args)
+    if not names:
+        return {}
+    return {
+        "learners": tuple(names),
+        "learner_settings": {n: dict(settings) for n in names} if settings else {},
+    }

@@ -8,7 +8,7 @@ import shlex
 import signal
 from typing import Any
 
-from envs.commands.common import eprint, parse_sets
+from envs.commands.common import add_learner_options, eprint, learners_of, parse_sets
 
 __all__ = ["RUN_OPTIONS_EPILOG", "add_run_options", "add_sweep", "cmd_sweep", "execute_spec"]
 
@@ -78,6 +78,7 @@ def add_sweep(sub: argparse._SubParsersAction) -> None:
         "prints the keys with defaults.",
     )
     p.add_argument("spec", metavar="SPEC", help="a .toml or .json spec file")
+    add_learner_options(p, several=True)
     add_run_options(p, None)
     p.set_defaults(func=cmd_sweep)
 
@@ -86,6 +87,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from envs.sweep.spec import load_spec
 
     spec = load_spec(args.spec)
+    names, settings = learners_of(args)
+    if names:  # --learner / --learners replace the spec's learners
+        spec = dataclasses.replace(
+            spec,
+            learners=tuple(names),
+            learner_settings={n: {**spec.learner_settings.get(n, {}), **settings} for n in names},
+        )
     if args.out is None:
         args.out = f"results/sweeps/{spec.name}"
     return execute_spec(args, spec)

@@ -24,7 +24,10 @@ are listed as skipped. The page (``report.md``) and its plots go to ``out_dir``:
   one line per arm: tracking error, points kept (``points_total`` or ``points_kept``) and
   the teacher's correction time, each row drawn where the runs report it;
 - ``lasa_success.png``: LASA per shape and method: success rate (all starts), mean
-  reference distance (OOD starts) and DTW.
+  reference distance (OOD starts) and DTW;
+- with runs of several learners (``learner`` in the run), a "Learners compared" section:
+  per task a table and ``learners_<task>.png`` (:mod:`envs.outputs.report_learners`),
+  and the LASA section starts with one row per learner over the LASA files.
 
 Plots are drawn off-screen (matplotlib's Agg backend); files are written through a
 temporary name and a rename.
@@ -44,12 +47,14 @@ from envs.outputs.report_data import (
     Report,
     _fmt,
     _groups,
+    _learner,
     _num,
     _pct,
     _seed_key,
     _success_of,
     load_results,
 )
+from envs.outputs.report_learners import comparison_section, lasa_learner_rows
 from envs.outputs.report_plots import (
     _plot_episodes_to_success,
     _plot_lasa,
@@ -63,16 +68,24 @@ __all__ = ["Report", "load_results", "make_report"]
 # ---------------------------------------------------------------------------- markdown
 def _runs_section(runs: list[dict[str, Any]]) -> list[str]:
     lines = [
-        "| task | arm | teacher | seed | success | episodes to success | eval. success | "
-        "points kept | correction time [s] | file |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| task | arm | teacher | learner | seed | success | episodes to success | "
+        "eval. success | points kept | correction time [s] | file |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     order = sorted(
-        runs, key=lambda r: (str(r["task"]), str(r["arm"]), str(r.get("teacher")), _seed_key(r))
+        runs,
+        key=lambda r: (
+            str(r["task"]),
+            str(r["arm"]),
+            str(r.get("teacher")),
+            _learner(r),
+            _seed_key(r),
+        ),
     )
     for r in order:
         lines.append(
-            f"| {r['task']} | {r['arm']} | {r.get('teacher', '–')} | {_fmt(r.get('seed'))} | "
+            f"| {r['task']} | {r['arm']} | {r.get('teacher', '–')} | {_learner(r)} | "
+            f"{_fmt(r.get('seed'))} | "
             f"{_fmt(_success_of(r))} | "
             f"{_fmt(r.get('episodes_to_success'))} | {_pct(r.get('evaluation_success_rate'))} | "
             f"{_fmt(r.get('points_kept'))} | {_fmt(r.get('correction_time_s'))} | "
@@ -293,10 +306,14 @@ def make_report(
         else:
             md += ["_No per-episode data (`episodes`) in the runs: no learning curves._", ""]
         md += _runs_section(found.runs) + [""]
+        md += comparison_section(found.runs, out)
     else:
         md += ["_No task runs found._", ""]
     if found.lasa:
         md += ["## LASA benchmark", ""]
+        compared = lasa_learner_rows(found.lasa)
+        if compared:
+            md += ["One row per learner (the first file that holds it):", "", *compared, ""]
         for i, doc in enumerate(found.lasa):
             name = "lasa_success.png" if len(found.lasa) == 1 else f"lasa_success_{i}.png"
             p = _plot_lasa(doc["results"], out / name)

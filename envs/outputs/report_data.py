@@ -75,7 +75,10 @@ def load_results(results_dir: str | os.PathLike[str]) -> Report:
     def add_run(run: dict[str, Any], rel: str) -> None:
         # A suite writes each run twice (--out DIR and --json): count it once.
         key = json.dumps(
-            {k: run.get(k) for k in ("task", "arm", "teacher", "seed", "config")},
+            {
+                k: run.get(k)
+                for k in ("task", "arm", "teacher", "learner", "learner_settings", "seed", "config")
+            },
             sort_keys=True,
             default=str,
         )
@@ -183,9 +186,19 @@ def _task_label(run: dict[str, Any]) -> str:
     return f"{run['task']} / {teacher}" if teacher else str(run["task"])
 
 
+def _learner(run: dict[str, Any]) -> str:
+    """The run's learner (``gpmds`` when it records none: the only one before)."""
+    value = run.get("learner")
+    return value if isinstance(value, str) and value else "gpmds"
+
+
 def _groups(runs: Iterable[dict[str, Any]]) -> dict[tuple[str, str], list[dict[str, Any]]]:
-    """Runs grouped by (task / teacher, arm): runs with different teachers never mix."""
+    """Runs grouped by (task / teacher, arm): runs with different teachers never mix; with
+    several learners the label is ``task / teacher / learner``, so learners never mix."""
+    runs = list(runs)
+    several = len({_learner(r) for r in runs}) > 1
     out: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
     for r in runs:
-        out[(_task_label(r), str(r["arm"]))].append(r)
+        label = _task_label(r) + (f" / {_learner(r)}" if several else "")
+        out[(label, str(r["arm"]))].append(r)
     return dict(sorted(out.items()))

@@ -8,6 +8,9 @@ apply to every run, and a grid of overrides whose every combination is a variant
     arms = ["wam", "kuka"]
     teachers = ["perfect", "none"]
     seeds = "0-9,100,200-205"              # or a list of integers
+    learners = ["gpmds", "additive-gp"]   # optional; default: gpmds, not in the run key
+    [learner_settings.additive-gp]         # optional, per learner
+    lengthscale = 0.03
     [overrides]
     max_episodes = 4
     [grid]
@@ -250,8 +253,15 @@ def plan(spec: SweepSpec) -> list[Job]:
             raise ConfigError(
                 f"unknown teacher profile {teacher!r}; available: {', '.join(PROFILES)}"
             )
-    if spec.learners:
-        _check_learners_supported()
+    from lmds.learners import resolve_settings
+
+    for learner in spec.learners:  # UnknownLearnerError / LearnerLoadError, before any run
+        resolve_settings(learner, **spec.learner_settings.get(learner, {}))
+    stray = sorted(set(spec.learner_settings) - set(spec.learners))
+    if stray:
+        raise ConfigError(
+            f"learner_settings for {', '.join(stray)}, which 'learners' does not list"
+        )
     fields = {t: set(get(t).config_class.__dataclass_fields__) for t in tasks}
     keys = set(spec.overrides) | set(spec.grid)
     unknown = sorted(keys - set().union(*fields.values()))
@@ -277,15 +287,3 @@ def plan(spec: SweepSpec) -> list[Job]:
                             seen.add(ident)
                             jobs.append(job)
     return jobs
-
-
-def _check_learners_supported() -> None:
-    import inspect
-
-    from envs.teaching.loop import run_task
-
-    if "learner" not in inspect.signature(run_task).parameters:
-        raise ConfigError(
-            "this version of lmds-bench has no learner selection; remove 'learners' from "
-            "the spec (each task's own GP-MDS policy is used)"
-        )

@@ -297,18 +297,41 @@ class Task(ABC):
         """The policy before any correction: GP-MDS on :meth:`original_ds`, no data."""
         from lmds import GPMDS
 
+        return GPMDS(self.original_ds(), **self.gpmds_settings())
+
+    def gpmds_settings(self) -> dict[str, Any]:
+        """The config's GP-MDS settings (the defaults of ``gpmds`` and ``gpmds-dense``)."""
         c = self.config
-        return GPMDS(
-            self.original_ds(),
-            lengthscale=c.lengthscale,
-            signal_var=c.signal_var,
-            noise_var=c.noise_var,
-            angle_tol=c.angle_tol,
-            speed_tol=c.speed_tol,
-            min_attractor_distance=c.min_attractor_distance,
-            kappa_max=c.kappa_max,
-            max_speed=c.max_speed,
-        )
+        return {
+            "lengthscale": c.lengthscale,
+            "signal_var": c.signal_var,
+            "noise_var": c.noise_var,
+            "angle_tol": c.angle_tol,
+            "speed_tol": c.speed_tol,
+            "min_attractor_distance": c.min_attractor_distance,
+            "kappa_max": c.kappa_max,
+            "max_speed": c.max_speed,
+        }
+
+    def make_learner(
+        self, name: str = "gpmds", settings: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        """The policy as the registered learner ``name`` on :meth:`original_ds`.
+
+        ``gpmds`` and ``gpmds-dense`` take :meth:`gpmds_settings` as their defaults;
+        ``settings`` override them (see :func:`lmds.learners.describe`).
+
+        Returns:
+            The learner (satisfying :class:`lmds.learners.Learner`) and its resolved
+            settings (JSON-able).
+
+        Raises:
+            UnknownLearnerError, LearnerLoadError: unknown learner or setting, or a
+                third-party learner that cannot be built.
+        """
+        from envs.tasks.learners import build_learner
+
+        return build_learner(name, self.original_ds(), self.gpmds_settings(), settings)
 
     def obstacle_boxes(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """Obstacles as (centre (3,), half size (3,), rotation (3, 3)) in [m]."""

@@ -211,11 +211,15 @@ class PlanarPolicy:
 
     def parameters(self, x: np.ndarray) -> Any:
         """The modulation at ``x`` (3,) [m]: theta as an axis-angle vector (3,) about the
-        plane normal [rad], and kappa (an ``lmds.ModulationParameters``)."""
+        plane normal [rad], and kappa (an ``lmds.ModulationParameters``); for a planar
+        learner other than GP-MDS, its own ``parameters`` (normalised plane units)."""
         from lmds import ModulationParameters
 
         p = ((np.asarray(x, dtype=float) - self.origin) @ self.basis) / self.scale
-        theta, kappa = self.model.parameters(p)
+        params = self.model.parameters(p)
+        if not isinstance(params, ModulationParameters):  # another learner's own quantities
+            return params
+        theta, kappa = params
         return ModulationParameters(float(theta[0]) * self.normal, float(kappa))
 
     def parameters_batch(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -333,22 +337,38 @@ class LasaArm(Task):
 
     def make_policy(self) -> PlanarPolicy:
         """The planar GP-MDS learned from the training demos 0-4 (200 samples each)."""
-        from lmds import GPMDS, lasa
+        return self.make_learner()[0]
+
+    def gpmds_settings(self) -> dict[str, Any]:
+        """The planar model's GP-MDS settings (normalised LASA units; the ``lasa_*`` keys)."""
+        c = self.config
+        return {
+            "lengthscale": c.lasa_lengthscale,
+            "noise_var": c.lasa_noise_var,
+            "angle_tol": c.lasa_angle_tol,
+            "speed_tol": c.lasa_speed_tol,
+            "min_attractor_distance": c.lasa_min_attractor_distance,
+        }
+
+    def make_learner(
+        self, name: str = "gpmds", settings: dict[str, Any] | None = None
+    ) -> tuple[PlanarPolicy, dict[str, Any]]:
+        """The planar model as learner ``name`` (2-D, normalised units) learned from the
+        training demos 0-4, drawn on the task's plane; see :meth:`Task.make_learner`.
+
+        The learner is the planar model's: its settings are in normalised LASA units and
+        it learns from the demos, then from the corrections projected into the plane.
+        """
+        from envs.tasks.learners import build_learner
+        from lmds import lasa
 
         c = self.config
-        model = GPMDS(
-            self.original_ds(),
-            lengthscale=c.lasa_lengthscale,
-            noise_var=c.lasa_noise_var,
-            angle_tol=c.lasa_angle_tol,
-            speed_tol=c.lasa_speed_tol,
-            min_attractor_distance=c.lasa_min_attractor_distance,
-        )
+        model, resolved = build_learner(name, self.original_ds(), self.gpmds_settings(), settings)
         train = self.motion.training_data()
         for d in lasa.TRAIN_DEMOS:
             rows = train.demo == d
             model.add_demonstration(train.X[rows], train.Xdot[rows])
-        return PlanarPolicy(
+        policy = PlanarPolicy(
             model,
             self.attractor,
             self.basis,
@@ -357,6 +377,7 @@ class LasaArm(Task):
             c.normal_gain,
             c.max_speed,
         )
+        return policy, resolved
 
     def training_start(self, rng: np.random.Generator) -> np.ndarray:
         demo = int(rng.integers(0, 5))

@@ -24,7 +24,45 @@ if TYPE_CHECKING:
 
     from lmds.gpmds import GPMDS
 
-__all__ = ["NullHook", "RunHook", "StepRecord"]
+__all__ = ["NullHook", "RunHook", "StepRecord", "modulation", "offers_modulation"]
+
+
+def offers_modulation(model: Any) -> bool:
+    """True if ``model`` offers what GP-MDS offers for drawing its field: ``X`` (N, 3),
+    ``targets`` (N, p + 1), ``locality_radius`` and ``parameters_batch`` returning
+    (theta, kappa). A learner without them (``gmr``, ``additive-gp``, ``none``) is
+    recorded with what it has (speeds, points kept), the rest skipped."""
+    try:
+        x0 = np.atleast_2d(np.asarray(model.attractor, dtype=float))
+        _theta, kappa = model.parameters_batch(x0)
+        np.asarray(model.targets)
+        np.asarray(model.X)
+        float(model.locality_radius)
+    except (AttributeError, TypeError, ValueError, NotImplementedError):
+        return False
+    return len(np.ravel(kappa)) == 1
+
+
+def modulation(policy: Any) -> Any:
+    """A function x (3,) -> (kappa, |theta| [rad]) for the step records, or None when the
+    learner's ``parameters`` (if any) is not GP-MDS's ``(theta, kappa)``."""
+    from lmds.gpmds import ModulationParameters
+
+    get = getattr(policy, "parameters", None)
+    if get is None:
+        return None
+    try:
+        probe = get(np.asarray(policy.attractor, dtype=float))
+    except (AttributeError, TypeError, ValueError, NotImplementedError):
+        return None
+    if not isinstance(probe, ModulationParameters):
+        return None
+
+    def at(x: np.ndarray) -> tuple[float, float]:
+        theta, kappa = get(x)
+        return float(kappa), float(np.linalg.norm(theta))
+
+    return at
 
 
 class StepRecord(NamedTuple):

@@ -2,13 +2,15 @@
 
 :func:`run_task` runs one task on one arm with one seed (LMDS.md §4):
 
-1. The policy starts as GP-MDS on the task's original DS (for ``lasa-arm-v1``: already
-   learned from the shape's demonstrations).
+1. The policy starts as the learner (GP-MDS by default; any name of
+   :func:`lmds.learners.names`) on the task's original DS (for ``lasa-arm-v1``: the
+   planar model, already learned from the shape's demonstrations).
 2. Training episodes, each from a start drawn with the run's generator: the policy drives
-   the arm, the scripted teacher corrects it (:mod:`envs.teaching.teacher`), and the corrections
-   go into ``GPMDS.add_demonstration``: ``learning="online"`` when each correction ends
-   (during the episode), ``"episode"`` after the episode. The loop stops after the first
-   episode that succeeds with no intervention, or after ``max_episodes``.
+   the arm, the scripted teacher corrects it (:mod:`envs.teaching.teacher`), and the
+   corrections go into the learner's ``add_demonstration`` (every learner gets the same
+   pairs): ``learning="online"`` when each correction ends (during the episode),
+   ``"episode"`` after the episode. The loop stops after the first episode that
+   succeeds with no intervention, or after ``max_episodes``.
 3. Evaluation without the teacher from the task's deterministic held-out starts.
 
 One ``np.random.Generator`` per run (from the seed, owned by the environment) draws the
@@ -28,7 +30,7 @@ import numpy as np
 from envs.tasks.config import config_to_dict
 from envs.tasks.env import TaskEnv
 from envs.tasks.registry import make_task
-from envs.teaching.hooks import NullHook, RunHook, StepRecord
+from envs.teaching.hooks import NullHook, RunHook, StepRecord, modulation
 from envs.teaching.teacher import ScriptedTeacher
 from envs.versions import versions
 
@@ -56,6 +58,9 @@ class _Run:
         self.log_steps = type(hook) is not NullHook  # subclasses may keep steps
         self.online = env.task.config.learning == "online"
         self.learn_s = 0.0
+        self.query_s = 0.0
+        self.queries = 0
+        self.modulation = modulation(policy) if self.log_steps else None
         self.wall = {"train": 0.0, "eval": 0.0}
         self.sim = {"train": 0.0, "eval": 0.0}
         self.transit_s = 0.0
@@ -86,7 +91,10 @@ class _Run:
         err_max = 0.0
         while not ts.last():
             x = ts.observation["ee_position"]
+            q0 = time.perf_counter()
             v = policy.velocity(x)
+            self.query_s += time.perf_counter() - q0
+            self.queries += 1
             ts = env.step(v)
             steps += 1
             info = env.info
@@ -98,7 +106,8 @@ class _Run:
                 if done:
                     kept += self._learn(index, done)
             if self.log_steps:
-                theta, kappa = policy.parameters(ts.observation["ee_position"])
+                at = self.modulation
+                kappa, angle = at(ts.observation["ee_position"]) if at else (math.nan, math.nan)
                 hook.step(
                     StepRecord(
                         index,
@@ -110,8 +119,8 @@ class _Run:
                         info.policy_velocity,
                         info.tracking_error,
                         info.teacher_active,
-                        float(kappa),
-                        float(np.linalg.norm(theta)),
+                        kappa,
+                        angle,
                         info.success,
                         info.contact,
                     ),
@@ -164,6 +173,8 @@ def run_task(
     episodes: int | None = None,
     hook: RunHook | None = None,
     progress: Progress | None = None,
+    learner: str = "gpmds",
+    learner_settings: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Run the incremental loop on one task and return the result document.
 
@@ -176,15 +187,24 @@ def run_task(
         episodes: overrides the config's ``max_episodes``.
         hook: a :class:`envs.teaching.hooks.RunHook` (e.g. the rerun logger); None: no logging.
         progress: called with one line of text per episode.
+        learner: the policy's learner, a name from :func:`lmds.learners.names`, built by
+            the task (:meth:`envs.tasks.base.Task.make_learner`) on its original DS;
+            ``gpmds`` and ``gpmds-dense`` take the task's GP-MDS settings as defaults.
+            For ``lasa-arm-v1`` it is the planar model's learner (normalised units,
+            learned from the shape's demos first).
+        learner_settings: the learner's settings (override the defaults).
 
     Returns:
-        A JSON-able dict: task, arm, seed, teacher, config (resolved), success,
+        A JSON-able dict: task, arm, seed, teacher, learner, learner_settings (resolved),
+        config (resolved), success,
         episodes_to_success, correction_time_s, points_kept, metrics,
         evaluation_success_rate, episodes, evaluation, timings, versions.
 
     Raises:
         UnknownNameError, ConfigError: bad task, arm, teacher or config, before anything
             runs.
+        UnknownLearnerError, LearnerLoadError: unknown learner or setting, or a
+            third-party learner that cannot be built (also before anything runs).
     """
     t_start = time.perf_counter()
     if isinstance(config, dict) and episodes is not None:
@@ -198,7 +218,7 @@ def run_task(
     task = make_task(name, arm, config)
     env = TaskEnv(task, seed=seed)
     teach = ScriptedTeacher(teacher, task.config, env.rng, env.controller.config.control_dt)
-    policy = task.make_policy()
+    policy, resolved = task.make_learner(learner, learner_settings)
     hook = NullHook() if hook is None else hook
     say = progress or (lambda _line: None)
     cfg = config_to_dict(task.config)
@@ -208,10 +228,12 @@ def run_task(
         "teacher": teacher,
         "seed": int(seed),
         "region": [a.tolist() for a in task.region()],
+        "learner": learner,
+        "learner_settings": resolved,
     }
     hook.run_start(task.name, task.arm, env.model, env.data, info)
     try:
-        return _run_loop(task, env, policy, teach, hook, teacher, seed, cfg, say, t_start)
+        return _run_loop(task, env, policy, teach, hook, teacher, seed, cfg, say, t_start, info)
     except BaseException:
         abort = getattr(hook, "abort", None)  # e.g. RerunHook: leave no partial recording
         if abort is not None:
@@ -230,6 +252,7 @@ def _run_loop(
     cfg: dict[str, Any],
     say: Any,
     t_start: float,
+    info: dict[str, Any],
 ) -> dict[str, Any]:
     run = _Run(env, policy, teach, hook)
     if policy.n_points:  # a policy learned before any episode (lasa-arm): show its field
@@ -281,6 +304,8 @@ def _run_loop(
         "setup_s": setup_s,
         "transit_s": run.transit_s,
         "learning_s": run.learn_s,
+        "query_s": run.query_s,
+        "queries": run.queries,
         "train_wall_s": run.wall["train"],
         "train_sim_s": run.sim["train"],
         "eval_wall_s": run.wall["eval"],
@@ -293,6 +318,8 @@ def _run_loop(
         "arm": task.arm,
         "seed": int(seed),
         "teacher": teacher,
+        "learner": info["learner"],
+        "learner_settings": info["learner_settings"],
         "config": cfg,
         "success": to_success is not None,
         "episodes_to_success": to_success,

@@ -1,0 +1,237 @@
+"""The report's learner comparison: tables and plots when the results hold several learners.
+
+Task runs (``lmds-bench run/suite/sweep --learner(s)``) record ``learner`` (a run without
+it is ``gpmds``, the only learner before learners could be chosen). When the runs hold
+more than one learner, :func:`comparison_section` writes, per task and teacher, one table
+with a row per (learner, arm) over the seeds, and one plot (``learners_<task>.png``):
+loop converged (the fraction of runs whose loop ended with an episode that succeeded
+without the teacher), evaluation success, episodes to success, teacher time (the
+teacher's correction time), points kept, learning time per run (``timings.learning_s``)
+and query time (``timings.query_s / timings.queries``, one velocity call).
+
+LASA documents (``lmds-bench lasa --json``, ``scripts/lasa_learners.py --json``) hold a
+summary per method; :func:`lasa_learner_rows` gathers one row per learner over all of
+them (the linear baseline once).
+"""
+
+from __future__ import annotations
+
+import re
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from envs.outputs.report_data import _fmt, _num, _pct, _success_of
+
+__all__ = [
+    "DEFAULT_LEARNER",
+    "comparison_section",
+    "lasa_learner_rows",
+    "learner_of",
+    "learners_in",
+]
+
+#: The learner of a run that does not name one.
+DEFAULT_LEARNER = "gpmds"
+
+#: (column, unit) of the comparison, in table order.
+COLUMNS = (
+    ("loop converged", ""),
+    ("eval. success", ""),
+    ("episodes to success", ""),
+    ("teacher time", "s"),
+    ("points kept", ""),
+    ("learning time", "s"),
+    ("query time", "us"),
+)
+
+
+def learner_of(run: dict[str, Any]) -> str:
+    """The run's learner name (``gpmds`` when the run does not record one)."""
+    value = run.get("learner")
+    return value if isinstance(value, str) and value else DEFAULT_LEARNER
+
+
+def learners_in(runs: list[dict[str, Any]]) -> list[str]:
+    """The learners of the runs, in order of first appearance."""
+    return list(dict.fromkeys(learner_of(r) for r in runs))
+
+
+def _mean(values: list[float | None]) -> float | None:
+    nums = [v for v in values if v is not None]
+    return float(np.mean(nums)) if nums else None
+
+
+def _query_us(run: dict[str, Any]) -> float | None:
+    t = run.get("timings") if isinstance(run.get("timings"), dict) else {}
+    q, n = _num(t.get("query_s")), _num(t.get("queries"))
+    return None if q is None or not n else 1e6 * q / n
+
+
+def _learn_s(run: dict[str, Any]) -> float | None:
+    t = run.get("timings") if isinstance(run.get("timings"), dict) else {}
+    return _num(t.get("learning_s"))
+
+
+def figures(rs: list[dict[str, Any]]) -> dict[str, Any]:
+    """The comparison figures of a group of runs (same task, teacher, arm, learner).
+
+    Returns:
+        ``runs``, ``loop converged`` (fraction), ``eval. success`` (mean fraction),
+        ``episodes to success`` (median over the converged runs, None if none),
+        ``teacher time`` [s], ``points kept``, ``learning time`` [s] per run (means),
+        ``query time`` [us] per velocity call (mean).
+    """
+    ok = [s for s in (_success_of(r) for r in rs) if s is not None]
+    ets = [v for v in (_num(r.get("episodes_to_success")) for r in rs) if v is not None]
+    return {
+        "runs": len(rs),
+        "loop converged": float(np.mean(ok)) if ok else None,
+        "eval. success": _mean([_num(r.get("evaluation_success_rate")) for r in rs]),
+        "episodes to success": float(np.median(ets)) if ets else None,
+        "teacher time": _mean([_num(r.get("correction_time_s")) for r in rs]),
+        "points kept": _mean([_num(r.get("points_kept")) for r in rs]),
+        "learning time": _mean([_learn_s(r) for r in rs]),
+        "query time": _mean([_query_us(r) for r in rs]),
+    }
+
+
+def _by_task(runs: list[dict[str, Any]]) -> dict[str, dict[tuple[str, str], list[Any]]]:
+    """``"task / teacher"`` -> (learner, arm) -> runs, learners in first-seen order."""
+    order = {n: i for i, n in enumerate(learners_in(runs))}
+    out: dict[str, dict[tuple[str, str], list[Any]]] = defaultdict(lambda: defaultdict(list))
+    for r in runs:
+        label = f"{r['task']} / {r.get('teacher', '?')}"
+        out[label][(learner_of(r), str(r["arm"]))].append(r)
+    return {
+        t: dict(sorted(g.items(), key=lambda kv: (order[kv[0][0]], kv[0][1])))
+        for t, g in sorted(out.items())
+    }
+
+
+def _cell(name: str, value: Any) -> str:
+    if name in ("loop converged", "eval. success"):
+        return _pct(value)
+    if name == "episodes to success":
+        return _fmt(value, ".1f")
+    if name == "points kept":
+        return _fmt(value, ".0f")
+    if name == "query time":
+        return _fmt(value, ".1f")
+    return _fmt(value, ".3g")
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9.-]+", "_", text).strip("_")
+
+
+def comparison_section(runs: list[dict[str, Any]], out: Path) -> list[str]:
+    """Markdown lines (and one PNG per task in ``out``) comparing the learners.
+
+    Returns ``[]`` when the runs hold one learner only.
+    """
+    if len(learners_in(runs)) < 2:
+        return []
+    heads = [f"{c} [{u}]" if u else c for c, u in COLUMNS]
+    lines = [
+        "## Learners compared",
+        "",
+        "Per task and teacher, one row per learner and arm over the seeds: loop converged "
+        "(runs whose last training episode succeeded without the teacher), evaluation "
+        "success (mean), episodes to success (median over the converged runs), teacher "
+        "time (correction time, mean), points kept, learning time per run and query time "
+        "per velocity call (means). Every learner receives the same correction pairs; "
+        "what it keeps is its own selection.",
+        "",
+    ]
+    for task, groups in _by_task(runs).items():
+        rows = {key: figures(rs) for key, rs in groups.items()}
+        png = _plot_comparison(task, rows, out / f"learners_{_slug(task)}.png")
+        lines += [f"### {task}", "", f"![learners on {task}]({png.name})", ""]
+        lines += ["| learner | arm | runs | " + " | ".join(heads) + " |"]
+        lines += ["|---|---|---|" + "---|" * len(heads)]
+        for (learner, arm), f in rows.items():
+            cells = " | ".join(_cell(c, f[c]) for c, _ in COLUMNS)
+            lines.append(f"| {learner} | {arm} | {f['runs']} | {cells} |")
+        lines.append("")
+    return lines
+
+
+def _plot_comparison(task: str, rows: dict[tuple[str, str], dict[str, Any]], path: Path) -> Path:
+    from envs.outputs.report_plots import _arm_colors, _pyplot, _save
+
+    plt = _pyplot()
+    learners = list(dict.fromkeys(k[0] for k in rows))
+    arms = sorted({k[1] for k in rows})
+    colors = _arm_colors(arms)
+    fig, axes = plt.subplots(1, len(COLUMNS), figsize=(2.3 * len(COLUMNS) + 1, 3.6))
+    width = 0.8 / max(len(arms), 1)
+    x = np.arange(len(learners))
+    for ax, (name, unit) in zip(axes, COLUMNS, strict=True):
+        for j, arm in enumerate(arms):
+            vals = [rows.get((n, arm), {}).get(name) for n in learners]
+            y = np.array([np.nan if v is None else v for v in vals], dtype=float)
+            ax.bar(
+                x - 0.4 + width * (j + 0.5), np.nan_to_num(y), width, color=colors[arm], label=arm
+            )
+        ax.set_xticks(x, learners, rotation=45, ha="right", fontsize=8)
+        ax.set_title(f"{name} [{unit}]" if unit else name, fontsize=9)
+        if name in ("learning time", "query time"):
+            positive = any(
+                (v := rows.get((n, a), {}).get(name)) is not None and v > 0
+                for n in learners
+                for a in arms
+            )
+            if positive:
+                ax.set_yscale("log")
+        if name in ("loop converged", "eval. success"):
+            ax.set_ylim(0, 1.05)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(f"{task}: learners compared", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def lasa_learner_rows(docs: list[dict[str, Any]]) -> list[str]:
+    """One markdown row per learner over all LASA documents (``[]`` for fewer than two).
+
+    A document's summary holds its learner's figures and those of the ``linear``
+    baseline; the first of each method is shown, with the file it came from.
+    """
+    seen: dict[str, tuple[dict[str, Any], str]] = {}
+    for doc in docs:
+        summary = doc.get("summary")
+        if not isinstance(summary, dict):
+            continue
+        for method, s in summary.items():
+            if isinstance(s, dict) and method not in seen:
+                seen[method] = (s, str(doc.get("_file", "?")))
+    if len([m for m in seen if m != "linear"]) < 2:
+        return []
+    lines = [
+        "| learner | success ID | success OOD | MRD ID | MRD OOD | MSE held-out (median) | "
+        "reach | spurious [stable] (shapes) | points kept | learn [ms] | query [µs] | file |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for method, (s, file) in seen.items():
+        learn = _num(s.get("learn_s_mean"))
+        spur = (
+            f"{_fmt(s.get('spurious_total'))} [{_fmt(s.get('spurious_stable_total'))}] "
+            f"({_fmt(s.get('shapes_with_spurious'))})"
+            if "spurious_total" in s
+            else "–"
+        )
+        lines.append(
+            f"| {method} | {_pct(s.get('success_rate_id'))} | {_pct(s.get('success_rate_ood'))} "
+            f"| {_fmt(s.get('mean_reference_distance_id'), '.4f')} "
+            f"| {_fmt(s.get('mean_reference_distance_ood'), '.4f')} "
+            f"| {_fmt(s.get('velocity_mse_heldout_median'), '.4f')} "
+            f"| {_pct(s.get('reach_fraction_mean'))} | {spur} "
+            f"| {_fmt(s.get('points_kept_mean'), '.0f')} "
+            f"| {_fmt(None if learn is None else learn * 1e3, '.0f')} "
+            f"| {_fmt(s.get('query_us_mean'), '.1f')} | `{file}` |"
+        )
+    return lines
