@@ -67,10 +67,11 @@ __all__ = ["Report", "load_results", "make_report"]
 
 # ---------------------------------------------------------------------------- markdown
 def _runs_section(runs: list[dict[str, Any]]) -> list[str]:
+    several = len({_learner(r) for r in runs}) > 1  # a learner column only then
     lines = [
-        "| task | arm | teacher | learner | seed | success | episodes to success | "
-        "eval. success | points kept | correction time [s] | file |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| task | arm | teacher | " + ("learner | " if several else "") + "seed | success | "
+        "episodes to success | eval. success | points kept | correction time [s] | file |",
+        "|---|---|---|" + ("---|" if several else "") + "---|---|---|---|---|---|---|",
     ]
     order = sorted(
         runs,
@@ -84,8 +85,9 @@ def _runs_section(runs: list[dict[str, Any]]) -> list[str]:
     )
     for r in order:
         lines.append(
-            f"| {r['task']} | {r['arm']} | {r.get('teacher', '–')} | {_learner(r)} | "
-            f"{_fmt(r.get('seed'))} | "
+            f"| {r['task']} | {r['arm']} | {r.get('teacher', '–')} | "
+            + (f"{_learner(r)} | " if several else "")
+            + f"{_fmt(r.get('seed'))} | "
             f"{_fmt(_success_of(r))} | "
             f"{_fmt(r.get('episodes_to_success'))} | {_pct(r.get('evaluation_success_rate'))} | "
             f"{_fmt(r.get('points_kept'))} | {_fmt(r.get('correction_time_s'))} | "
