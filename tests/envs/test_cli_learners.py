@@ -131,3 +131,14 @@ def test_an_entry_point_learner_is_listed_and_runs(tmp_path):
         text=True,
     )
     assert bad.returncode == 2 and "valid: factor" in bad.stderr
+
+
+def test_lasa_runs_the_named_learner_without_the_stability_check(tmp_path, capsys):
+    path = tmp_path / "lasa.json"
+    argv = ["lasa", "--shapes", "Sshape", "--learner", "none", "--no-stability"]
+    assert main([*argv, "--workers", "1", "--json", str(path)]) == 0
+    doc = json.loads(path.read_text())
+    assert doc["learner"] == "none" and doc["learner_settings"] == {}
+    assert [r["method"] for r in doc["results"]] == ["none", "linear"]
+    assert all(not r.get("stability") for r in doc["results"])
+    assert doc["results"][0]["points_kept"] == 0
