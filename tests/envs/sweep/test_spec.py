@@ -138,3 +138,37 @@ def test_unreadable_spec_files(tmp_path):
     other.write_text("tasks: []")
     with pytest.raises(ConfigError, match=r"\.toml or \.json"):
         load_spec(other)
+
+
+def test_a_spec_with_learners_plans_a_run_of_each_with_its_settings(tmp_path):
+    from envs.sweep.store import run_key
+    from lmds.exceptions import UnknownLearnerError
+
+    path = tmp_path / "s.toml"
+    path.write_text(
+        'tasks = ["reach-obstacle-v1"]\narms = ["wam"]\nteachers = ["perfect"]\nseeds = "0"\n'
+        'learners = ["gpmds", "additive-gp"]\n'
+        "[learner_settings.additive-gp]\nresidual_tol = 0.02\n"
+    )
+    jobs = plan(load_spec(path))
+    assert [(j.learner, j.learner_settings) for j in jobs] == [
+        ("gpmds", {}),
+        ("additive-gp", {"residual_tol": 0.02}),
+    ]
+    assert jobs[1].to_dict()["learner"] == "additive-gp"
+    assert len({run_key(j) for j in jobs}) == 2
+    base = SweepSpec(tasks=("reach-obstacle-v1",), arms=("wam",), teachers=("perfect",))
+    with pytest.raises(UnknownLearnerError, match="unknown learner 'nope'"):
+        plan(SweepSpec(**{**base.__dict__, "learners": ("nope",)}))
+    with pytest.raises(UnknownLearnerError, match="no setting"):
+        plan(
+            SweepSpec(
+                **{
+                    **base.__dict__,
+                    "learners": ("gmr",),
+                    "learner_settings": {"gmr": {"angle_tol": 1.0}},
+                }
+            )
+        )
+    with pytest.raises(ConfigError, match="'learners' does not list"):
+        plan(SweepSpec(**{**base.__dict__, "learner_settings": {"gmr": {}}}))
