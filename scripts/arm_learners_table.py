@@ -5,8 +5,9 @@
     .venv/bin/python scripts/arm_learners_table.py results/arm-learners
 
 One row per task, arm and learner over the runs found (``run_status == "ok"``; others
-counted as failed): runs, loop converged (runs whose last training episode succeeded
-without the teacher), evaluation success (mean), episodes to success (median over the
+counted as failed): runs, loop converged (runs whose loop reached a converged episode),
+solved (converged with the held-out evaluation mostly successful; "–" for runs made
+before results recorded it), evaluation success (mean), episodes to success (median over the
 converged runs), teacher time (correction time, mean [s]), points kept (mean) and
 learning time per run (``timings.learning_s``, mean [ms]); the figures come from
 :func:`envs.outputs.report_learners.figures`, as in the report.
@@ -37,9 +38,9 @@ def table(records: list[dict[str, Any]], order: list[str] | None = None) -> str:
     rank = {n: i for i, n in enumerate(order or [])}
     keys = sorted(set(groups) | set(failed), key=lambda k: (k[0], k[1], rank.get(k[2], 99), k[2]))
     lines = [
-        "| task | arm | learner | runs | loop converged | eval. success | episodes to success "
-        "(median) | teacher time [s] | points kept | learning time per run [ms] |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| task | arm | learner | runs | loop converged | solved | eval. success | episodes to "
+        "success (median) | teacher time [s] | points kept | learning time per run [ms] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for k in keys:
         f = figures(groups.get(k, []))
@@ -51,6 +52,7 @@ def table(records: list[dict[str, Any]], order: list[str] | None = None) -> str:
 
         lines.append(
             f"| {k[0]} | {k[1]} | {k[2]} | {runs} | {fmt(f['loop converged'], '.0%')} "
+            f"| {fmt(f['solved'], '.0%')} "
             f"| {fmt(f['eval. success'], '.0%')} | {fmt(f['episodes to success'], '.1f')} "
             f"| {fmt(f['teacher time'], '.1f')} | {fmt(f['points kept'], '.0f')} "
             f"| {fmt(None if f['learning time'] is None else 1e3 * f['learning time'], '.0f')} |"

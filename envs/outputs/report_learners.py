@@ -4,8 +4,11 @@ Task runs (``lmds-bench run/suite/sweep --learner(s)``) record ``learner`` (a ru
 it is ``gpmds``, the only learner before learners could be chosen). When the runs hold
 more than one learner, :func:`comparison_section` writes, per task and teacher, one table
 with a row per (learner, arm) over the seeds, and one plot (``learners_<task>.png``):
-loop converged (the fraction of runs whose loop ended with an episode that succeeded
-without the teacher), evaluation success, episodes to success, teacher time (the
+loop converged (the fraction of runs whose loop ended with a converged episode:
+``envs.teaching.loop.converged_episode``), solved (converged and the held-out
+evaluation mostly successful; for a learner that keeps nothing, such as ``none``, an
+episode saved by the teacher converges too, since its corrections change nothing:
+read it with ``solved``), evaluation success, episodes to success, teacher time (the
 teacher's correction time), points kept, learning time per run (``timings.learning_s``)
 and query time (``timings.query_s / timings.queries``, one velocity call).
 
@@ -39,6 +42,7 @@ DEFAULT_LEARNER = "gpmds"
 #: (column, unit) of the comparison, in table order.
 COLUMNS = (
     ("loop converged", ""),
+    ("solved", ""),
     ("eval. success", ""),
     ("episodes to success", ""),
     ("teacher time", "s"),
@@ -79,7 +83,9 @@ def figures(rs: list[dict[str, Any]]) -> dict[str, Any]:
     """The comparison figures of a group of runs (same task, teacher, arm, learner).
 
     Returns:
-        ``runs``, ``loop converged`` (fraction), ``eval. success`` (mean fraction),
+        ``runs``, ``loop converged`` (fraction), ``solved`` (fraction of the runs that
+        record it: converged and the evaluation mostly successful), ``eval. success``
+        (mean fraction),
         ``episodes to success`` (median over the converged runs, None if none),
         ``teacher time`` [s], ``points kept``, ``learning time`` [s] per run (means),
         ``query time`` [us] per velocity call (mean).
@@ -89,6 +95,7 @@ def figures(rs: list[dict[str, Any]]) -> dict[str, Any]:
     return {
         "runs": len(rs),
         "loop converged": float(np.mean(ok)) if ok else None,
+        "solved": _mean([_num(r.get("solved")) for r in rs]),
         "eval. success": _mean([_num(r.get("evaluation_success_rate")) for r in rs]),
         "episodes to success": float(np.median(ets)) if ets else None,
         "teacher time": _mean([_num(r.get("correction_time_s")) for r in rs]),
@@ -112,7 +119,7 @@ def _by_task(runs: list[dict[str, Any]]) -> dict[str, dict[tuple[str, str], list
 
 
 def _cell(name: str, value: Any) -> str:
-    if name in ("loop converged", "eval. success"):
+    if name in ("loop converged", "solved", "eval. success"):
         return _pct(value)
     if name == "episodes to success":
         return _fmt(value, ".1f")
@@ -139,7 +146,8 @@ def comparison_section(runs: list[dict[str, Any]], out: Path) -> list[str]:
         "## Learners compared",
         "",
         "Per task and teacher, one row per learner and arm over the seeds: loop converged "
-        "(runs whose last training episode succeeded without the teacher), evaluation "
+        "(runs whose loop reached a converged episode), solved (converged with the "
+        "held-out evaluation mostly successful), evaluation "
         "success (mean), episodes to success (median over the converged runs), teacher "
         "time (correction time, mean), points kept, learning time per run and query time "
         "per velocity call (means). Every learner receives the same correction pairs; "
@@ -186,7 +194,7 @@ def _plot_comparison(task: str, rows: dict[tuple[str, str], dict[str, Any]], pat
             )
             if positive:
                 ax.set_yscale("log")
-        if name in ("loop converged", "eval. success"):
+        if name in ("loop converged", "solved", "eval. success"):
             ax.set_ylim(0, 1.05)
         ax.grid(axis="y", alpha=0.3)
     axes[0].legend(fontsize=7)

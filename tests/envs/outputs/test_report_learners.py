@@ -15,6 +15,8 @@ def _run(learner: str | None, arm: str, seed: int, success: bool, points: int) -
         "seed": seed,
         "config": {},
         "success": success,
+        "converged": success,
+        "solved": success and learner != "none",
         "episodes_to_success": 2 if success else None,
         "correction_time_s": 3.0 if success else 6.0,
         "points_kept": points,
@@ -42,8 +44,8 @@ def test_two_learners_get_a_comparison_table_and_plot(tmp_path):
     assert "4 task run(s)" in md  # not deduplicated across learners
     assert "## Learners compared" in md
     assert "### reach-obstacle-v1 / perfect" in md
-    assert "| gpmds | wam | 2 | 100% | 100% | 2.0 | 3 | 40 | 0.25 | 2.0 |" in md
-    assert "| none | wam | 2 | 50% | 75% | 2.0 | 4.5 | 0 | 0.25 | 2.0 |" in md
+    assert "| gpmds | wam | 2 | 100% | 100% | 100% | 2.0 | 3 | 40 | 0.25 | 2.0 |" in md
+    assert "| none | wam | 2 | 50% | 0% | 75% | 2.0 | 4.5 | 0 | 0.25 | 2.0 |" in md
     png = out / "learners_reach-obstacle-v1_perfect.png"
     assert png.read_bytes()[:4] == b"\x89PNG"
     assert "| reach-obstacle-v1 / perfect / none | wam | 2 | 1/2 |" in md  # groups apart
