@@ -37,6 +37,7 @@ __all__ = [
     "boundary_lines",
     "circle",
     "edge",
+    "field_skipped",
     "pick_slice_axis",
     "trace_streamlines",
 ]
@@ -290,3 +291,24 @@ class FieldLogger:
             "angle_clipped": clipped(ang_t, a_range),
             "n_points": len(X),
         }
+
+
+def field_skipped(rec: rr.RecordingStream, episode: int, model: Any) -> bool:
+    """Log why the field is not drawn, if it is not: a learner that is not 3-D, or one
+    that offers no GP-MDS modulation (``X``, ``targets``, ``parameters_batch``); the
+    points kept and the rest of the recording are logged either way."""
+    import rerun as rr
+
+    from envs.teaching.hooks import offers_modulation
+
+    if model.dim != 3:
+        why = f"the learner is {model.dim}-D (the world is 3-D)"
+    elif not offers_modulation(model):
+        why = f"the learner ({type(model).__name__}) offers no GP-MDS modulation to draw"
+    else:
+        return False
+    rec.log(
+        "log/run",
+        rr.TextLog(f"episode {episode}: field not drawn, {why}", level=rr.TextLogLevel.WARN),
+    )
+    return True

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from envs.outputs.rerun.blueprint import task_blueprint
-from envs.outputs.rerun.field import FieldLogger
+from envs.outputs.rerun.field import FieldLogger, field_skipped
 from envs.outputs.rerun.geometry import SceneGeometry, log_task_geometry
 from envs.outputs.rerun.recording import (
     LMDS_COLOR,
@@ -284,7 +284,7 @@ class RerunHook:
         rec = self.rec
         self._set_time()
         rec.log("plots/points_kept", rr.Scalars([float(model.n_points)]))
-        if _field_skipped(rec, episode, model):
+        if field_skipped(rec, episode, model):
             return
         field = self._field.log(rec, model, region)
         rec.log(
@@ -353,27 +353,6 @@ class RerunHook:
         if buf is None or buf.n == 0:
             return
         flush_steps(self.rec, buf, self._geometry)
-
-
-def _field_skipped(rec: rr.RecordingStream, episode: int, model: Any) -> bool:
-    """Log why the field is not drawn, if it is not: a learner that is not 3-D, or one
-    that offers no GP-MDS modulation (``X``, ``targets``, ``parameters_batch``); the
-    points kept and the rest of the recording are logged either way."""
-    import rerun as rr
-
-    from envs.teaching.hooks import offers_modulation
-
-    if model.dim != 3:
-        why = f"the learner is {model.dim}-D (the world is 3-D)"
-    elif not offers_modulation(model):
-        why = f"the learner ({type(model).__name__}) offers no GP-MDS modulation to draw"
-    else:
-        return False
-    rec.log(
-        "log/run",
-        rr.TextLog(f"episode {episode}: field not drawn, {why}", level=rr.TextLogLevel.WARN),
-    )
-    return True
 
 
 def _region(info: dict[str, Any]) -> tuple[np.ndarray, np.ndarray] | None:
