@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from envs.outputs.rerun.blueprint import task_blueprint
-from envs.outputs.rerun.field import FieldLogger
+from envs.outputs.rerun.field import FieldLogger, field_skipped
 from envs.outputs.rerun.geometry import SceneGeometry, log_task_geometry
 from envs.outputs.rerun.recording import (
     LMDS_COLOR,
@@ -284,15 +284,7 @@ class RerunHook:
         rec = self.rec
         self._set_time()
         rec.log("plots/points_kept", rr.Scalars([float(model.n_points)]))
-        if model.dim != 3:
-            rec.log(
-                "log/run",
-                rr.TextLog(
-                    f"episode {episode}: field not drawn, the GP-MDS is {model.dim}-D "
-                    "(the world is 3-D)",
-                    level=rr.TextLogLevel.WARN,
-                ),
-            )
+        if field_skipped(rec, episode, model):
             return
         field = self._field.log(rec, model, region)
         rec.log(
