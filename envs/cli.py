@@ -20,6 +20,7 @@ Exit status, the same for every subcommand:
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -437,6 +438,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with interrupt_handlers():
             return int(args.func(args))
+    except BrokenPipeError:  # e.g. `lmds-bench list | head`: the reader stopped reading
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # no second error when Python flushes at exit
+        return EXIT_OK
     except KeyboardInterrupt as exc:
         _ignore_further_interrupts()
         name = "SIGTERM" if isinstance(exc, Interrupted) and exc.signum == 15 else "SIGINT"

@@ -153,3 +153,17 @@ def test_interrupt_exits_130_and_leaves_no_file(tmp_path, sig):
     assert rest.strip().splitlines()[-1] == f"lmds-bench run: interrupted by {name}"
     assert stopped < 5.0
     assert list(Path(tmp_path).iterdir()) == []
+
+
+def test_output_into_a_closed_pipe_ends_quietly():
+    r, w = os.pipe()
+    os.close(r)  # the reader is gone before the first line, as after `| head -0`
+    try:
+        proc = subprocess.run(
+            [*BIN, "list", "--keys"], stdout=w, stderr=subprocess.PIPE, env=ENV, timeout=60
+        )
+    finally:
+        os.close(w)
+    err = proc.stderr.decode()
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err and "BrokenPipe" not in err
