@@ -115,7 +115,7 @@ def test_identity_blend_at_its_two_radii(batch):
         p = m.parameters(np.asarray(q))
         return p.theta, p.kappa
 
-    raw = m._raw(np.array([0.05, 0.0]))
+    raw = m._gp.mean(np.array([0.05, 0.0]))
     for r in (0.0, 0.01, 0.02):  # up to identity_radius: exactly the identity
         th, k = params([r, 0.0])
         assert th[0] == 0.0 and k == 0.0, r
@@ -125,10 +125,10 @@ def test_identity_blend_at_its_two_radii(batch):
     th, k = params([0.05, 0.0])
     assert th[0] == raw[0]
     th_mid, _ = params([0.035, 0.0])
-    raw_mid = m._raw(np.array([0.035, 0.0]))
+    raw_mid = m._gp.mean(np.array([0.035, 0.0]))
     assert th_mid[0] == pytest.approx(0.5 * raw_mid[0], rel=1e-12)  # smootherstep(1/2) = 1/2
     th_in, _ = params([0.049, 0.0])
-    assert 0.0 < th_in[0] < m._raw(np.array([0.049, 0.0]))[0]
+    assert 0.0 < th_in[0] < m._gp.mean(np.array([0.049, 0.0]))[0]
 
 
 def test_identity_velocity_and_matrix_near_the_attractor():
@@ -186,10 +186,10 @@ def test_wendland_values_and_curvature():
     r = np.array([0.0, 0.25, 0.5, 0.75]) * c
     t = 1.0 - r / c
     expected = 2.0 * t**4 * (4.0 * r / c + 1.0)
-    np.testing.assert_allclose(m._kernel_from_r2(r**2), expected, rtol=1e-14, atol=0)
+    np.testing.assert_allclose(m._gp.kernel_from_r2(r**2), expected, rtol=1e-14, atol=0)
     # the curvature at 0 equals that of exp(-r^2 / (2 l^2)): k(h) ~ s (1 - h^2 / (2 l^2))
     h = 1e-4
-    k = m._kernel_from_r2(np.array([h * h]))[0]
+    k = m._gp.kernel_from_r2(np.array([h * h]))[0]
     assert (2.0 - k) / 2.0 == pytest.approx(h * h / (2 * 0.2**2), rel=1e-3)
 
 
@@ -255,7 +255,7 @@ def test_set_hyperparameters_refactorises_on_each_kernel_setting(change):
     fresh.add_points(X, V)
     Q = rng.uniform(-1.0, 1.0, (50, 2))
     np.testing.assert_allclose(m.velocity_batch(Q), fresh.velocity_batch(Q), rtol=1e-10, atol=1e-12)
-    np.testing.assert_allclose(m._alpha, fresh._alpha, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(m._gp.alpha, fresh._gp.alpha, rtol=1e-10, atol=1e-12)
 
 
 def test_set_hyperparameters_selection_thresholds():
@@ -285,7 +285,7 @@ def test_saved_model_holds_float64_state_and_reloads_bit_for_bit(tmp_path):
     back = GPMDS.load(path)
     Q = rng.uniform(-1.5, 1.5, (40, 3))
     np.testing.assert_array_equal(back.velocity_batch(Q), m.velocity_batch(Q))
-    np.testing.assert_array_equal(back._alpha, m._alpha)
+    np.testing.assert_array_equal(back._gp.alpha, m._gp.alpha)
     assert back.hyperparameters == m.hyperparameters
 
 
