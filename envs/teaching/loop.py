@@ -85,6 +85,7 @@ class _Run:
 
     def episode(self, index: int, phase: str, start: np.ndarray) -> dict[str, Any]:
         env, policy, hook = self.env, self.policy, self.hook
+        vmax = float(env.task.config.max_speed)
         train = phase == "train"
         env.teacher = self.teacher if train and self.teacher.enabled else None
         t0 = time.perf_counter()
@@ -101,7 +102,7 @@ class _Run:
         while not ts.last():
             x = ts.observation["ee_position"]
             q0 = time.perf_counter()
-            v = policy.velocity(x)
+            v = _capped(policy.velocity(x), vmax)
             self.query_s += time.perf_counter() - q0
             self.queries += 1
             ts = env.step(v)
@@ -183,6 +184,19 @@ def converged_episode(summary: dict[str, Any]) -> bool:
     return bool(summary["success"]) and (
         summary["interventions"] == summary["unabsorbed_corrections"]
     )
+
+
+def _capped(v: np.ndarray, vmax: float) -> np.ndarray:
+    """The task's speed cap for every learner, keeping the direction (LMDS.md 3.5).
+
+    GP-MDS caps its own output at the same ``max_speed``; the margin keeps its already
+    capped velocities untouched to the last bit. Learners without a cap (gmr,
+    additive-gp) get it here, so all run under the same bound.
+    """
+    n = math.sqrt(float(v @ v))
+    if n > vmax * (1.0 + 1e-9):
+        return v * (vmax / n)
+    return v
 
 
 def _outcome(s: dict[str, Any]) -> str:
