@@ -22,8 +22,8 @@ for line in drift:
 print(drift_warning() or "check_latest: the newest allowed versions are the lock's")
 EOF
 if [ "$#" -eq 0 ]; then
-  set -- tests/lmds tests/envs/test_provenance.py tests/envs/test_controller.py \
-    tests/envs/test_rerun_log.py -m "not slow" -q -p no:cacheprovider
+  set -- tests/lmds tests/envs/test_provenance.py tests/envs/robot/test_controller.py \
+    tests/envs/outputs/test_rerun.py -m "not slow" -q -p no:cacheprovider
 fi
 export MUJOCO_GL=${MUJOCO_GL:-disable}
 "$tmp/venv/bin/python" -m pytest "$@"
