@@ -68,8 +68,13 @@ DRIVER = textwrap.dedent(
     from lmds._parallel import WorkerPool
     import threading
     pool = WorkerPool(2)
+    # One quick call per worker first: once it returns, each worker has run worker_init
+    # (a worker killed with its parent while still importing exits by its getppid check
+    # when the import ends, which takes seconds on a loaded machine).
+    for _ in pool.run(time.sleep, [0, 0]):
+        pass
     def report():
-        time.sleep(0.3)  # the workers are still starting up (importing)
+        time.sleep(0.3)
         print(" ".join(str(w.proc.pid) for w in pool._workers), flush=True)
     threading.Thread(target=report, daemon=True).start()
     for _ in pool.run(time.sleep, [60, 60, 60]):
