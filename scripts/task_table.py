@@ -2,7 +2,7 @@
 
     lmds-bench suite --tasks reach-obstacle-v2 --teachers perfect,noisy,late,none \\
         --seeds 0-9 --out results/v2
-    .venv/bin/python scripts/task_table.py results/v2 [--metric force_error_mean ...]
+    .venv/bin/python scripts/task_table.py results/v2 [--metric eval_force_error_mean_n_mean ...]
 
 One row per task, arm and teacher (and learner, when the store holds more than one) over
 the runs found (``run_status == "ok"``; others are counted in *failed*): seeds, loop
