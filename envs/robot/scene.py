@@ -29,6 +29,7 @@ from dm_control import mjcf
 
 from envs.exceptions import ConfigError, UnknownNameError
 from envs.robot.arms import ARMS, Pose, arm_spec, file_base_pose
+from envs.robot.tool import TOOL_TIP, ToolSpec, add_tool
 
 __all__ = [
     "BoxSpec",
@@ -206,6 +207,7 @@ class SceneConfig:
         obstacles: static boxes.
         targets: target marker sites.
         surface: the polishing surface, or ``None``.
+        tool: a contact tool at the flange (:mod:`envs.robot.tool`), or ``None``.
         timestep: simulation time step in [s].
     """
 
@@ -218,6 +220,7 @@ class SceneConfig:
     targets: tuple[TargetSpec, ...] = ()
     surface: SurfaceSpec | None = None
     timestep: float = 0.002
+    tool: ToolSpec | None = None
 
     def __post_init__(self) -> None:
         if self.arm not in ARMS:
@@ -238,6 +241,8 @@ class SceneConfig:
                 raise ConfigError(f"targets must be TargetSpec instances, got {type(target)!r}")
         if self.surface is not None and not isinstance(self.surface, SurfaceSpec):
             raise ConfigError(f"surface must be a SurfaceSpec or None, got {type(self.surface)!r}")
+        if self.tool is not None and not isinstance(self.tool, ToolSpec):
+            raise ConfigError(f"tool must be a ToolSpec or None, got {type(self.tool)!r}")
         geoms = [box.name for box in self.obstacles]
         if self.surface is not None:
             geoms.append(self.surface.name)
@@ -280,6 +285,7 @@ class SceneNames:
         surface_geom: the polishing surface geom, or ``None``.
         table_geoms: table geoms (top and legs), empty without a table.
         floor_geom: the floor plane, or ``None`` without a table.
+        tool_geom: the tool's collision sphere, or ``None`` without a tool.
     """
 
     arm: str
@@ -297,6 +303,7 @@ class SceneNames:
     surface_geom: str | None
     table_geoms: tuple[str, ...]
     floor_geom: str | None
+    tool_geom: str | None = None
 
 
 @dataclass(frozen=True)
@@ -348,6 +355,7 @@ def scene_names(config: SceneConfig) -> SceneNames:
         surface_geom=config.surface.name if config.surface is not None else None,
         table_geoms=_RESERVED[1:] if table else (),
         floor_geom="floor" if table else None,
+        tool_geom=p + TOOL_TIP if config.tool is not None else None,
     )
 
 
@@ -435,6 +443,8 @@ def build_scene(config: SceneConfig | None = None) -> ComposedScene:
 
     arm = mjcf.from_path(str(spec.xml_path))
     arm.model = config.prefix
+    if config.tool is not None:
+        add_tool(arm, spec.site_name, config.tool)
     for key in list(arm.keyframe.key):  # the scene gets its own keyframe below
         key.remove()
     frame = root.attach(arm)
@@ -467,7 +477,8 @@ def build_scene(config: SceneConfig | None = None) -> ComposedScene:
             group=1,
         )
     home = tuple(float(v) for v in spec.home_q)
-    root.keyframe.add("key", name=names.keyframe, qpos=home, ctrl=home)
+    qpos = home if config.tool is None else (*home, 0.0)  # the tool's slide at rest
+    root.keyframe.add("key", name=names.keyframe, qpos=qpos, ctrl=home)
     return ComposedScene(root=root, names=names, config=config)
 
 

@@ -348,6 +348,13 @@ class Task(ABC):
         """Geoms whose contact with the arm counts as a collision."""
         return tuple(names.obstacle_geoms)
 
+    def command_law(self, model: mujoco.MjModel, data: mujoco.MjData, names: SceneNames) -> Any:
+        """A law the environment applies to every command, or None (commands pass as
+        they are). ``polish-v2`` returns its force admittance
+        (:class:`envs.tasks.force.ForceAdmittance`): ``reset()`` at each episode's start,
+        ``command(v)`` before each control step, ``measure()`` after it."""
+        return None
+
     def training_start(self, rng: np.random.Generator) -> np.ndarray:
         """A training start drawn uniformly from the config's start box, (3,) [m].
 

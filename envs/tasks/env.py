@@ -164,6 +164,7 @@ class TaskEnv(dm_env.Environment):
             avoid=task.avoid_geoms(names),
         )
         self.controller.reset()
+        self.law = task.command_law(self.model, self.data, names)
         m = self.model
         self._arm_ids = np.array([m.geom(g).id for g in names.arm_collision_geoms])
         self._obs_ids = np.array([m.geom(g).id for g in task.contact_geoms(names)], dtype=int)
@@ -221,6 +222,8 @@ class TaskEnv(dm_env.Environment):
         d.time = 0.0
         mujoco.mj_forward(m, d)
         ctrl.reset()
+        if self.law is not None:
+            self.law.reset()
         self._start = start.copy()
         self._x = ctrl.ee_position
         self._intent = task.intent(start)
@@ -259,7 +262,11 @@ class TaskEnv(dm_env.Environment):
         cmd = v
         if self.teacher is not None:
             cmd, active = self.teacher.act(t, x, v, clearance)
+        if self.law is not None:
+            cmd = self.law.command(cmd)
         status = ctrl.step(cmd)
+        if self.law is not None:
+            self.law.measure()
         contact = self._contact()
         x_new = ctrl.ee_position
         self._x = x_new

@@ -132,12 +132,14 @@ def _wrap(a: float) -> float:
 class PolishTracker:
     """Counts cycles about the spot and checks them against the pattern."""
 
-    def __init__(self, task: Polish) -> None:
+    def __init__(self, task: Any) -> None:
         c = task.config
         self.c = c
         self.center = task.attractor
         self.e1, self.e2 = task.axes
-        self.a, self.b = c.pattern_semi_axes
+        self.normal = task.normal
+        self.a, self.b = task.semi_axes
+        self.direction = task.direction
         self.pts2 = task.pattern_2d
         self.success = False
         self.done = False
@@ -161,33 +163,52 @@ class PolishTracker:
         r = x - self.center
         u = float(r @ self.e1)
         w = float(r @ self.e2)
-        h = float(r[2])
+        h = float(r @ self.normal)
         phase = math.atan2(w / self.b, u / self.a)
         if self._phase is not None:
-            self._progress += _wrap(phase - self._phase) * c.pattern_direction
+            self._progress += _wrap(phase - self._phase) * self.direction
         self._phase = phase
         if t < c.transient_time:
             return
         if self._cycle_start is None:
             self._cycle_start = (t, self._progress)
-            self._err = self._herr = 0.0
-        d = self._pattern_distance(u, w)
-        self._err = max(self._err, math.hypot(d, h))
-        self._herr = max(self._herr, abs(h))
+            self._begin_cycle()
+        self._sample(t, self._pattern_distance(u, w), h)
         t0, p0 = self._cycle_start
         if self._progress - p0 >= 2.0 * math.pi:
-            cycle = {"period_s": t - t0, "max_error_m": self._err, "max_height_error_m": self._herr}
+            cycle = self._cycle(t - t0)
             self.cycles.append(cycle)
-            good = self._err <= c.cycle_tolerance and self._herr <= c.height_tolerance
+            good = self._good(cycle)
             self.run = [*self.run, t - t0] if good else []
             self._cycle_start = (t, self._progress)
-            self._err = self._herr = 0.0
+            self._begin_cycle()
             if len(self.run) >= c.n_cycles:
                 periods = np.array(self.run[-c.n_cycles :])
                 if (periods.max() - periods.min()) / periods.mean() <= c.period_tolerance:
                     self.success = True
                     self.done = True
                     self.success_run = self.cycles[-c.n_cycles :]
+
+    def _begin_cycle(self) -> None:
+        """Reset the per-cycle maxima."""
+        self._err = self._herr = 0.0
+
+    def _sample(self, t: float, d: float, h: float) -> None:
+        """One step in a counted cycle: distance ``d`` to the ellipse in the plane and
+        height ``h`` above it [m]."""
+        self._err = max(self._err, math.hypot(d, h))
+        self._herr = max(self._herr, abs(h))
+
+    def _cycle(self, period: float) -> dict[str, float]:
+        """The record of the cycle just closed."""
+        return {"period_s": period, "max_error_m": self._err, "max_height_error_m": self._herr}
+
+    def _good(self, cycle: dict[str, float]) -> bool:
+        """Whether a closed cycle is good."""
+        c = self.c
+        return cycle["max_error_m"] <= c.cycle_tolerance and (
+            cycle["max_height_error_m"] <= c.height_tolerance
+        )
 
     def metrics(self) -> dict[str, Any]:
         good_run = self.success_run or self.cycles[-self.c.n_cycles :]
@@ -216,6 +237,9 @@ class Polish(Task):
         c = self.config
         self.plane_z = c.surface_top + c.tool_offset
         self.attractor = np.array([c.spot[0], c.spot[1], self.plane_z])
+        self.normal = np.array([0.0, 0.0, 1.0])
+        self.semi_axes = tuple(c.pattern_semi_axes)
+        self.direction = c.pattern_direction
         cy, sy = math.cos(c.pattern_yaw), math.sin(c.pattern_yaw)
         self.axes = (np.array([cy, sy, 0.0]), np.array([-sy, cy, 0.0]))
         a, b = c.pattern_semi_axes

@@ -15,13 +15,14 @@ from envs.tasks.base import TaskEnv
 from envs.tasks.config import override
 from envs.tasks.lasa_arm import LasaArm
 from envs.tasks.polish import Polish
+from envs.tasks.polish_v2 import PolishV2
 from envs.tasks.reach_obstacle import ReachObstacle
 from envs.tasks.reach_obstacle_v2 import ReachObstacleV2
 
 __all__ = ["all_names", "get", "load", "make_task", "register"]
 
 _TASKS: dict[str, type] = {}
-_BUILTIN: tuple[type, ...] = (LasaArm, Polish, ReachObstacle, ReachObstacleV2)
+_BUILTIN: tuple[type, ...] = (LasaArm, Polish, PolishV2, ReachObstacle, ReachObstacleV2)
 
 
 def register(name: str) -> Callable[[type], type]:

@@ -29,6 +29,8 @@ PLOT_GROUPS = (
     ("teacher [0/1]", ["plots/teacher_active"]),
 )
 """Tabs of the per-step time series: (title with the unit, entity filters)."""
+FORCE_GROUP = ("force [N]", ["plots/force/**"])
+"""The tab of a task that measures a contact force."""
 
 EPISODE_GROUPS = (
     ("per episode: 0-1", "fraction"),
@@ -111,6 +113,7 @@ def task_blueprint(
     region: tuple[np.ndarray, np.ndarray] | None = None,
     floor_z: float | None = None,
     plane_normal: np.ndarray | None = None,
+    force: bool = False,
 ) -> Any:
     """The default layout of a task recording.
 
@@ -120,7 +123,8 @@ def task_blueprint(
     markdown), the per-step time series (one unit per tab), the per-episode numbers (one
     unit per tab) and the text log. The ground grid lies at ``floor_z`` [m] (the floor
     under the table), not at the table top. ``plane_normal`` (3,): the task draws in a
-    plane with this normal, which the 3-D view then faces (:func:`camera`).
+    plane with this normal, which the 3-D view then faces (:func:`camera`). ``force``:
+    the task measures a contact force (polish-v2): a tab for ``plots/force/**``.
     """
     import rerun as rr
     import rerun.blueprint as rrb
@@ -164,7 +168,7 @@ def task_blueprint(
             time_ranges=whole,
             plot_legend=rrb.PlotLegend("LeftTop"),
         )
-        for name, contents in PLOT_GROUPS
+        for name, contents in PLOT_GROUPS + ((FORCE_GROUP,) if force else ())
     ]
     episodes = [
         rrb.TimeSeriesView(

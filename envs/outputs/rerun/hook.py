@@ -27,7 +27,7 @@ from envs.outputs.rerun.recording import (
     numeric_items,
     part,
 )
-from envs.outputs.rerun.series import StepBuffer, declare_series, flush_steps
+from envs.outputs.rerun.series import ForceSensor, StepBuffer, declare_series, flush_steps
 from envs.outputs.rerun.summary import legend_markdown, metric_group, summary_markdown
 
 if TYPE_CHECKING:
@@ -107,6 +107,7 @@ class RerunHook:
         self._file: AtomicRecording | None = None
         self._geometry: SceneGeometry | None = None
         self._buf: StepBuffer | None = None
+        self._force: ForceSensor | None = None
         self._field = FieldLogger(self.field_grid, self.streamlines, self.max_spheres, slice_axis)
         self._t_offset = 0.0
         self._t_last = 0.0
@@ -185,9 +186,12 @@ class RerunHook:
         geometry = SceneGeometry(model, data, moving_alpha=None if normal is None else ARM_ALPHA)
         self._geometry = geometry
         self._buf = StepBuffer(self.flush_rows, len(geometry.moving))
+        self._force = ForceSensor.from_info(model, data, info)  # polish-v2's contact force
+        if self._force is not None:
+            self._buf.with_force()
         region = _region(info)
         rec.send_blueprint(
-            task_blueprint(geometry, region, geometry.floor_z, normal),
+            task_blueprint(geometry, region, geometry.floor_z, normal, self._force is not None),
             make_active=True,
             make_default=True,
         )
@@ -199,7 +203,7 @@ class RerunHook:
         self._title = f"{task} on {arm}"
         self._info = info
         _log_documents(rec, self._title, info)
-        declare_series(rec)
+        declare_series(rec, self._force is not None)
         self._set_time(0.0)
         legend = rr.TextDocument(legend_markdown(None), media_type=rr.MediaType.MARKDOWN)
         rec.log("run/legend", legend)
@@ -256,6 +260,8 @@ class RerunHook:
         ids = self._geometry.moving  # type: ignore[union-attr]
         buf.pos[i] = data.xpos[ids]
         buf.quat[i] = data.xquat[ids]
+        if self._force is not None:
+            self._force.record(buf, i, record.ee_position)
         buf.n = i + 1
         if buf.n == buf.capacity:
             self._flush()

@@ -2,24 +2,27 @@
 
 A :class:`StepBuffer` keeps every logged control step in preallocated columns;
 :func:`flush_steps` sends them with ``send_columns`` (body transforms, the end-effector
-point, speeds, velocities, tracking error, kappa, rotation angle, teacher activity).
+point, speeds, velocities, tracking error, kappa, rotation angle, teacher activity; for a
+task that measures a contact force, the normal force and its arrow at the contact).
 :func:`declare_series` names and colours the series once per recording.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from envs.outputs.rerun.recording import LMDS_COLOR, TEACHER_COLOR, quat_xyzw
 
 if TYPE_CHECKING:
+    import mujoco
     import rerun as rr
 
     from envs.outputs.rerun.geometry import SceneGeometry
+    from envs.robot.tool import ContactForce
 
-__all__ = ["StepBuffer", "declare_series", "flush_steps"]
+__all__ = ["ForceSensor", "StepBuffer", "declare_series", "flush_steps"]
 
 
 class StepBuffer:
@@ -41,6 +44,18 @@ class StepBuffer:
         self.teacher = np.empty(capacity)
         self.pos = np.empty((capacity, n_bodies, 3))
         self.quat = np.empty((capacity, n_bodies, 4))
+        self.force: np.ndarray | None = None  # the contact-force columns, see with_force
+        self.force_vec = self.force_at = self.force_target = np.empty((0,))
+
+    def with_force(self) -> StepBuffer:
+        """Add the contact-force columns: normal force [N], force vector (3,) [N], its
+        point of application (3,) [m], the target [N]."""
+        c = self.capacity
+        self.force = np.empty(c)
+        self.force_vec = np.empty((c, 3))
+        self.force_at = np.empty((c, 3))
+        self.force_target = np.empty(c)
+        return self
 
 
 SERIES = {
@@ -54,6 +69,14 @@ SERIES = {
     "plots/points_kept": ("points kept (learning updates)", (30, 190, 200), 2.5),
 }
 """Name, colour and width of each single ``plots/...`` series."""
+FORCE_SERIES = {
+    "plots/force/normal": ("normal force [N]", (230, 60, 160), 2.0),
+    "plots/force/target": ("target [N]", (120, 120, 120), 1.0),
+}
+"""The contact-force series of a task that measures one (polish-v2)."""
+FORCE_COLOR = (230, 60, 160, 255)
+FORCE_ARROW_SCALE = 0.004
+"""Length of the ``world/contact_force`` arrow per newton [m/N] (10 N: 4 cm)."""
 VELOCITY = {
     # commanded: light shades, thin; achieved: saturated, thick
     "commanded": ([(255, 160, 160), (160, 230, 160), (160, 195, 255)], 1.0),
@@ -61,11 +84,13 @@ VELOCITY = {
 }
 
 
-def declare_series(rec: rr.RecordingStream) -> None:
-    """Log the static names, colours and widths of the ``plots/...`` series."""
+def declare_series(rec: rr.RecordingStream, force: bool = False) -> None:
+    """Log the static names, colours and widths of the ``plots/...`` series (with
+    ``force``: also the contact-force series)."""
     import rerun as rr
 
-    for path, (name, color, width) in SERIES.items():
+    series = {**SERIES, **FORCE_SERIES} if force else SERIES
+    for path, (name, color, width) in series.items():
         rec.log(path, rr.SeriesLines(names=[name], colors=[color], widths=[width]), static=True)
     for which, (cols, width) in VELOCITY.items():
         rec.log(
@@ -122,6 +147,56 @@ def flush_steps(
         "plots/modulation/rotation_angle": buf.angle[:n],
         "plots/teacher_active": buf.teacher[:n],
     }
+    if buf.force is not None:
+        scalars["plots/force/normal"] = buf.force[:n]
+        scalars["plots/force/target"] = buf.force_target[:n]
+        rec.send_columns(
+            "world/contact_force",
+            indexes=index,
+            columns=rr.Arrows3D.columns(
+                origins=buf.force_at[:n],
+                vectors=buf.force_vec[:n] * FORCE_ARROW_SCALE,
+                colors=np.tile(np.array(FORCE_COLOR, np.uint8), (n, 1)),
+            ).partition(np.ones(n, dtype=np.int64)),
+        )
     for path, values in scalars.items():
         rec.send_columns(path, indexes=index, columns=rr.Scalars.columns(scalars=values))
     buf.n = 0
+
+
+class ForceSensor:
+    """The tool-surface force of a task that measures one, for the force columns.
+
+    Args:
+        sensor: the measurement (:class:`envs.robot.tool.ContactForce`).
+        target: the target normal force [N].
+    """
+
+    def __init__(self, sensor: ContactForce, target: float) -> None:
+        self.sensor = sensor
+        self.target = float(target)
+
+    @classmethod
+    def from_info(
+        cls, model: mujoco.MjModel, data: mujoco.MjData, info: dict[str, Any]
+    ) -> ForceSensor | None:
+        """The sensor of a task whose geometry has a ``force`` block (polish-v2:
+        ``tool_geom``, ``surface_geom``, ``target_n``), else None."""
+        from envs.robot.tool import ContactForce
+
+        geometry = info.get("geometry")
+        spec = geometry.get("force") if isinstance(geometry, dict) else None
+        if not isinstance(spec, dict) or not spec.get("tool_geom"):
+            return None
+        sensor = ContactForce(model, data, str(spec["tool_geom"]), str(spec["surface_geom"]))
+        return cls(sensor, float(spec["target_n"]))
+
+    def record(self, buf: StepBuffer, i: int, ee: np.ndarray) -> None:
+        """Row ``i`` of the force columns: the force now; without contact, a zero arrow at
+        the end effector ``ee`` (3,) [m]."""
+        reading = self.sensor.read()
+        assert buf.force is not None
+        buf.force[i] = reading.normal
+        buf.force_target[i] = self.target
+        buf.force_vec[i] = reading.vector
+        buf.force_at[i] = reading.point if reading.n_contacts else ee
