@@ -9,6 +9,7 @@ from envs.tasks.base import Intent, StartBoxConfig, StepInfo, Task, TaskConfig
 from envs.tasks.env import TaskEnv
 from envs.tasks.lasa_arm import LasaArm, LasaArmConfig
 from envs.tasks.polish import Polish, PolishConfig
+from envs.tasks.polish_v2 import PolishV2, PolishV2Config
 from envs.tasks.reach_obstacle import ReachObstacle, ReachObstacleConfig
 
 __all__ = [
@@ -17,6 +18,8 @@ __all__ = [
     "LasaArmConfig",
     "Polish",
     "PolishConfig",
+    "PolishV2",
+    "PolishV2Config",
     "ReachObstacle",
     "ReachObstacleConfig",
     "StartBoxConfig",

@@ -86,6 +86,8 @@ class PolishV2Config(TaskConfig):
         start_offset: in-plane offset of the training box's centre from the spot [m].
         start_half_size: half size of the training box, in-plane and along the normal [m].
         eval_radius: in-plane distance of the evaluation starts from the spot [m].
+        n_eval_starts: how many of the six evaluation starts are run (the first ones;
+            fewer for quick checks).
         engage_time: the teacher judges the deviation from the pattern from this
             episode time on [s].
         transient_time: cycles before this time do not count [s].
@@ -126,6 +128,7 @@ class PolishV2Config(TaskConfig):
     start_offset: float = 0.014
     start_half_size: float = 0.01
     eval_radius: float = 0.045
+    n_eval_starts: int = 6
     engage_time: float = 2.5
     transient_time: float = 3.5
     n_cycles: int = 3
@@ -178,6 +181,8 @@ class PolishV2Config(TaskConfig):
             )
         if self.n_cycles < 1 or self.max_draws < 1:
             raise ConfigError("n_cycles and max_draws must be >= 1")
+        if not 1 <= self.n_eval_starts <= 6:
+            raise ConfigError(f"n_eval_starts must be within 1..6, got {self.n_eval_starts}")
 
 
 def default_config() -> PolishV2Config:
@@ -408,8 +413,9 @@ class PolishV2(Task):
         return g.start_center + g.frame @ (rng.uniform(-1.0, 1.0, 3) * g.start_half)
 
     def eval_starts(self) -> np.ndarray:
-        """The held-out starts, ``eval_radius`` from the spot in the plane, (6, 3) [m]."""
-        return self.drawn.eval_starts.copy()
+        """The held-out starts, ``eval_radius`` from the spot in the plane: the first
+        ``n_eval_starts`` of the six, (M, 3) [m]."""
+        return self.drawn.eval_starts[: self.config.n_eval_starts].copy()
 
     def region(self) -> tuple[np.ndarray, np.ndarray]:
         pts = np.vstack([self.pattern, self.drawn.box_corners(), self.drawn.eval_starts])
