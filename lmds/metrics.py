@@ -58,6 +58,31 @@ def mean_reference_distance(path: np.ndarray, reference: np.ndarray, n: int = 10
     return float(np.mean(dist))
 
 
+def symmetric_mean_distance(path: np.ndarray, reference: np.ndarray, n: int = 200) -> float:
+    """Two-sided mean distance between a path and its reference curve.
+
+    Both curves are resampled to ``n`` points evenly in arc length; the result is the
+    mean of (a) the mean distance from the path's samples to the nearest reference sample
+    and (b) the mean distance from the reference's samples to the nearest path sample.
+    Unlike :func:`mean_reference_distance`, a path that skips part of the reference (a
+    shortcut that stays on the curve where it runs) scores the skipped part in (b).
+
+    Args:
+        path: shape (K, d) [u], K >= 1.
+        reference: shape (M, d) [u], M >= 1.
+        n: resampling count, >= 2.
+
+    Returns:
+        The symmetric mean distance [u].
+    """
+    reference = as_points(reference, np.shape(path)[1], "reference")
+    a = resample_by_arc_length(path, n)
+    b = resample_by_arc_length(reference, n)
+    to_ref, _ = cKDTree(b).query(a)
+    to_path, _ = cKDTree(a).query(b)
+    return 0.5 * (float(np.mean(to_ref)) + float(np.mean(to_path)))
+
+
 def dtw_distance(path: np.ndarray, demo: np.ndarray, n: int = 100) -> float:
     """Classic dynamic time warping distance, per point.
 

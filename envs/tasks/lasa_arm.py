@@ -5,7 +5,9 @@ Mapping: the 7 demonstrations of the shape, in the LASA protocol's normalised un
 joint bounding box is ``size`` wide (and at most ``max_height`` tall), centred on
 ``plane_center``, with the shape's first axis along ``plane_u`` and its second along
 ``plane_v``: ``x = plane_center + s * E (p - box_centre)``, ``E = [plane_u, plane_v]``.
-Velocities map with ``demo_speed`` [m/s per normalised unit].
+Velocities map with ``demo_speed`` [m/s per normalised unit] (the mapping and the planar
+policy are :mod:`envs.tasks.lasa_plane`'s, shared with ``lasa-arm-v2``). v1 is frozen: its
+reference run (``tests/envs/test_reference_runs.py``) pins it figure for figure.
 
 The policy is GP-MDS in the plane, in normalised units, with the LASA benchmark's
 settings (:class:`lmds.lasa_benchmark.LasaSettings`: linear original DS, the same
@@ -32,32 +34,20 @@ from typing import Any
 
 import numpy as np
 
-from envs.exceptions import ConfigError, UnknownNameError
-from envs.robot.scene import SceneConfig, TargetSpec
-from envs.tasks.base import Intent, Task, TaskConfig
+from envs.exceptions import ConfigError
+from envs.tasks.base import Intent
+from envs.tasks.lasa_plane import LasaPlaneConfig, LasaPlaneTask, PlanarPolicy
 from envs.tasks.paths import ReferencePath
 
 __all__ = ["LasaArm", "LasaArmConfig", "PlanarPolicy", "default_config"]
 
 
 @dataclass(frozen=True)
-class LasaArmConfig(TaskConfig):
+class LasaArmConfig(LasaPlaneConfig):
     """Geometry and settings of ``lasa-arm-v1`` (world frame, [m], [s]).
 
-    Attributes (beyond :class:`envs.tasks.base.TaskConfig`; its GP-MDS fields
-    ``lengthscale`` ... ``kappa_max`` and ``ds_gain`` are not used: the planar model uses
-    the LASA settings below, in normalised units):
-        shape: the LASA shape, one of :data:`lmds.lasa.NAMES`.
-        plane_center: centre of the shape's bounding box, (3,) [m].
-        plane_u: the shape's first axis in the world, (3,), unit.
-        plane_v: the shape's second axis, (3,), unit, orthogonal to ``plane_u``.
-        size: width of the shape's bounding box [m].
-        max_height: largest height of the bounding box [m].
-        demo_speed: world speed of one normalised velocity unit [m/s].
-        normal_gain: gain pulling the end effector back onto the plane [1/s].
-        lasa_lengthscale, lasa_noise_var, lasa_angle_tol, lasa_speed_tol,
-        lasa_min_attractor_distance, lasa_gain: GP-MDS settings in normalised units
-            (defaults: :class:`lmds.lasa_benchmark.LasaSettings`).
+    Attributes (beyond :class:`envs.tasks.lasa_plane.LasaPlaneConfig`, which holds the
+    shape, the plane and the planar model's ``lasa_*`` settings):
         train_start_noise: largest in-plane offset of a training start [m].
         n_protocol_starts: protocol ID starts added to the evaluation set.
         success_tolerance: distance to the attractor that counts as converged [m].
@@ -69,20 +59,6 @@ class LasaArmConfig(TaskConfig):
     max_speed: float = 0.2
     teacher_tolerance: float = 0.02
     teacher_speed: float = 0.08
-    shape: str = "Sshape"
-    plane_center: tuple[float, float, float] = (0.58, 0.0, 0.30)
-    plane_u: tuple[float, float, float] = (0.0, 1.0, 0.0)
-    plane_v: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    size: float = 0.25
-    max_height: float = 0.22
-    demo_speed: float = 0.12
-    normal_gain: float = 2.0
-    lasa_lengthscale: float = 0.15
-    lasa_noise_var: float = 0.1
-    lasa_angle_tol: float = 0.1
-    lasa_speed_tol: float = 0.2
-    lasa_min_attractor_distance: float = 0.05
-    lasa_gain: float = 1.0
     train_start_noise: float = 0.005
     n_protocol_starts: int = 4
     success_tolerance: float = 0.01
@@ -90,31 +66,7 @@ class LasaArmConfig(TaskConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        from lmds import lasa
-
-        if self.shape not in lasa.NAMES:
-            raise UnknownNameError(
-                f"unknown LASA shape {self.shape!r}; available: {', '.join(lasa.NAMES)}"
-            )
-        u, v = np.asarray(self.plane_u), np.asarray(self.plane_v)
-        if abs(np.linalg.norm(u) - 1) > 1e-6 or abs(np.linalg.norm(v) - 1) > 1e-6:
-            raise ConfigError("plane_u and plane_v must be unit vectors")
-        if abs(float(u @ v)) > 1e-6:
-            raise ConfigError("plane_u and plane_v must be orthogonal")
-        for name in (
-            "size",
-            "max_height",
-            "demo_speed",
-            "normal_gain",
-            "lasa_lengthscale",
-            "lasa_noise_var",
-            "lasa_gain",
-            "success_tolerance",
-            "path_tolerance",
-        ):
-            val = getattr(self, name)
-            if not (math.isfinite(val) and val > 0):
-                raise ConfigError(f"{name} must be a positive finite number, got {val!r}")
+        self._check_plane(("success_tolerance", "path_tolerance"))
         if self.train_start_noise < 0 or self.n_protocol_starts < 0:
             raise ConfigError("train_start_noise and n_protocol_starts must be >= 0")
 
@@ -122,122 +74,6 @@ class LasaArmConfig(TaskConfig):
 def default_config() -> LasaArmConfig:
     """The default ``lasa-arm-v1`` config."""
     return LasaArmConfig()
-
-
-class PlanarPolicy:
-    """A 2-D GP-MDS (normalised LASA units) drawn on a plane of the 3-D workspace.
-
-    ``v(x) = k_v E g(p) - k_n n (n . (x - o))`` with ``p = E^T (x - o) / s``, then capped
-    at ``max_speed`` (direction kept); zero only at the attractor o. Offers the parts of
-    the :class:`lmds.GPMDS` interface the runner and the hooks use, in world units.
-
-    Args:
-        model: the planar GP-MDS, normalised units.
-        origin: the attractor in the world, (3,) [m].
-        basis: E, (3, 2), orthonormal columns (plane_u, plane_v).
-        scale: s [m per normalised unit].
-        speed: k_v [m/s per normalised unit].
-        normal_gain: k_n [1/s].
-        max_speed: cap [m/s].
-    """
-
-    def __init__(
-        self,
-        model: Any,
-        origin: np.ndarray,
-        basis: np.ndarray,
-        scale: float,
-        speed: float,
-        normal_gain: float,
-        max_speed: float,
-    ) -> None:
-        self.model = model
-        self.origin = np.asarray(origin, dtype=float)
-        self.basis = np.asarray(basis, dtype=float)
-        self.normal = np.cross(self.basis[:, 0], self.basis[:, 1])
-        self.scale = float(scale)
-        self.speed = float(speed)
-        self.normal_gain = float(normal_gain)
-        self.max_speed = float(max_speed)
-        self.dim = 3
-
-    @property
-    def attractor(self) -> np.ndarray:
-        """The attractor, (3,) [m]."""
-        return self.origin.copy()
-
-    @property
-    def n_points(self) -> int:
-        """Training points kept by the planar model."""
-        return self.model.n_points
-
-    @property
-    def X(self) -> np.ndarray:
-        """Training inputs in the world, (N, 3) [m]."""
-        return self.origin + self.scale * (np.asarray(self.model.X) @ self.basis.T)
-
-    @property
-    def locality_radius(self) -> float:
-        """M == I beyond this distance from the data [m] (in the plane)."""
-        return self.model.locality_radius * self.scale
-
-    @property
-    def identity_radius(self) -> float:
-        """M == I within this distance of the attractor [m]."""
-        return self.model.identity_radius * self.scale
-
-    def to_plane(self, X: np.ndarray) -> np.ndarray:
-        """World points (N, 3) [m] to normalised plane coordinates (N, 2)."""
-        return ((np.asarray(X, dtype=float) - self.origin) @ self.basis) / self.scale
-
-    def velocity(self, x: np.ndarray) -> np.ndarray:
-        """Velocity at one point, (3,) [m/s]."""
-        r = np.asarray(x, dtype=float) - self.origin
-        p = (r @ self.basis) / self.scale
-        g = self.model.velocity(p)
-        v = self.speed * (self.basis @ g) - self.normal_gain * float(r @ self.normal) * self.normal
-        n = math.sqrt(float(v @ v))
-        return v * (self.max_speed / n) if n > self.max_speed else v
-
-    def velocity_batch(self, X: np.ndarray) -> np.ndarray:
-        """Velocities at points (N, 3) [m] -> (N, 3) [m/s]."""
-        R = np.asarray(X, dtype=float) - self.origin
-        G = self.model.velocity_batch((R @ self.basis) / self.scale)
-        V = self.speed * (G @ self.basis.T) - self.normal_gain * np.outer(
-            R @ self.normal, self.normal
-        )
-        n = np.linalg.norm(V, axis=1)
-        return V * np.minimum(1.0, self.max_speed / np.maximum(n, 1e-300))[:, None]
-
-    def parameters(self, x: np.ndarray) -> Any:
-        """The modulation at ``x`` (3,) [m]: theta as an axis-angle vector (3,) about the
-        plane normal [rad], and kappa (an ``lmds.ModulationParameters``); for a planar
-        learner other than GP-MDS, its own ``parameters`` (normalised plane units)."""
-        from lmds import ModulationParameters
-
-        p = ((np.asarray(x, dtype=float) - self.origin) @ self.basis) / self.scale
-        params = self.model.parameters(p)
-        if not isinstance(params, ModulationParameters):  # another learner's own quantities
-            return params
-        theta, kappa = params
-        return ModulationParameters(float(theta[0]) * self.normal, float(kappa))
-
-    def parameters_batch(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The modulation at points (N, 3) [m]: theta (N, 3) as axis-angle vectors about the
-        plane normal [rad], and kappa (N,)."""
-        theta, kappa = self.model.parameters_batch(self.to_plane(np.atleast_2d(X)))
-        return np.outer(np.asarray(theta).reshape(-1), self.normal), np.asarray(kappa)
-
-    @property
-    def targets(self) -> np.ndarray:
-        """GP targets of the planar model, (N, 2): theta [rad] and kappa per input."""
-        return np.asarray(self.model.targets)
-
-    def add_demonstration(self, X: np.ndarray, Xdot: np.ndarray) -> int:
-        """Add world pairs (N, 3) [m], (N, 3) [m/s], projected into the plane."""
-        P = self.to_plane(X)
-        Pd = (np.asarray(Xdot, dtype=float) @ self.basis) / self.speed
-        return int(self.model.add_demonstration(P, Pd))
 
 
 class LasaTracker:
@@ -288,7 +124,7 @@ class LasaTracker:
         }
 
 
-class LasaArm(Task):
+class LasaArm(LasaPlaneTask):
     """``lasa-arm-v1`` (default arm: KUKA; runs on both)."""
 
     name = "lasa-arm-v1"
@@ -300,55 +136,19 @@ class LasaArm(Task):
         from lmds import lasa
 
         c = self.config
-        motion = lasa.load(c.shape)
-        P = motion.positions  # (7, 1000, 2)
-        flat = P.reshape(-1, 2)
-        lo, hi = flat.min(axis=0), flat.max(axis=0)
-        ptp = np.maximum(hi - lo, 1e-9)
-        self.scale = float(min(c.size / ptp[0], c.max_height / ptp[1]))
-        self.basis = np.stack([np.asarray(c.plane_u), np.asarray(c.plane_v)], axis=1)
-        box_center = (lo + hi) / 2
-        self.attractor = np.asarray(c.plane_center) - self.scale * (self.basis @ box_center)
-        self.motion = motion
-        self.demos_world = self.attractor + self.scale * (P @ self.basis.T)  # (7, 1000, 3)
-        self.demo_points = self.demos_world.reshape(-1, 3)
+        self._map(c.shape)
         starts = lasa.protocol_starts(c.shape)
         idx = np.flatnonzero(starts.is_id)[: c.n_protocol_starts]
         self._protocol = [self._to_world(starts.positions[i]) for i in idx]
-
-    def _to_world(self, p: np.ndarray) -> np.ndarray:
-        return self.attractor + self.scale * (self.basis @ np.asarray(p, dtype=float))
 
     def _validate(self) -> None:
         self.check_points(self.demo_points, "a point of the mapped demonstrations")
         self.check_points(self.eval_starts(), "an evaluation start")
         self.check_points(self.demos_world[:5, 0], "a training start")
 
-    def scene_config(self) -> SceneConfig:
-        return SceneConfig(
-            arm=self.arm,
-            targets=(TargetSpec("attractor", tuple(self.attractor), radius=0.01),),
-        )
-
-    def original_ds(self) -> Any:
-        from lmds import LinearDS
-
-        return LinearDS(np.zeros(2), gain=self.config.lasa_gain)
-
     def make_policy(self) -> PlanarPolicy:
         """The planar GP-MDS learned from the training demos 0-4 (200 samples each)."""
         return self.make_learner()[0]
-
-    def gpmds_settings(self) -> dict[str, Any]:
-        """The planar model's GP-MDS settings (normalised LASA units; the ``lasa_*`` keys)."""
-        c = self.config
-        return {
-            "lengthscale": c.lasa_lengthscale,
-            "noise_var": c.lasa_noise_var,
-            "angle_tol": c.lasa_angle_tol,
-            "speed_tol": c.lasa_speed_tol,
-            "min_attractor_distance": c.lasa_min_attractor_distance,
-        }
 
     def make_learner(
         self, name: str = "gpmds", settings: dict[str, Any] | None = None
@@ -359,25 +159,9 @@ class LasaArm(Task):
         The learner is the planar model's: its settings are in normalised LASA units and
         it learns from the demos, then from the corrections projected into the plane.
         """
-        from envs.tasks.learners import build_learner
         from lmds import lasa
 
-        c = self.config
-        model, resolved = build_learner(name, self.original_ds(), self.gpmds_settings(), settings)
-        train = self.motion.training_data()
-        for d in lasa.TRAIN_DEMOS:
-            rows = train.demo == d
-            model.add_demonstration(train.X[rows], train.Xdot[rows])
-        policy = PlanarPolicy(
-            model,
-            self.attractor,
-            self.basis,
-            self.scale,
-            c.demo_speed,
-            c.normal_gain,
-            c.max_speed,
-        )
-        return policy, resolved
+        return self._planar_learner(name, settings, lasa.TRAIN_DEMOS)
 
     def training_start(self, rng: np.random.Generator) -> np.ndarray:
         demo = int(rng.integers(0, 5))
@@ -402,11 +186,6 @@ class LasaArm(Task):
 
     def tracker(self, start: np.ndarray) -> LasaTracker:
         return LasaTracker(self, self._reference(np.asarray(start, dtype=float)))
-
-    def region(self) -> tuple[np.ndarray, np.ndarray]:
-        lo = self.demo_points.min(axis=0) - 0.03
-        hi = self.demo_points.max(axis=0) + 0.03
-        return lo, hi
 
     def geometry(self) -> dict[str, Any]:
         return {
