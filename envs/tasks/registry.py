@@ -14,6 +14,7 @@ from envs.exceptions import ConfigError, UnknownNameError
 from envs.tasks.base import TaskEnv
 from envs.tasks.config import override
 from envs.tasks.lasa_arm import LasaArm
+from envs.tasks.lasa_arm_v2 import LasaArmV2
 from envs.tasks.polish import Polish
 from envs.tasks.reach_obstacle import ReachObstacle
 from envs.tasks.reach_obstacle_v2 import ReachObstacleV2
@@ -21,7 +22,7 @@ from envs.tasks.reach_obstacle_v2 import ReachObstacleV2
 __all__ = ["all_names", "get", "load", "make_task", "register"]
 
 _TASKS: dict[str, type] = {}
-_BUILTIN: tuple[type, ...] = (LasaArm, Polish, ReachObstacle, ReachObstacleV2)
+_BUILTIN: tuple[type, ...] = (LasaArm, LasaArmV2, Polish, ReachObstacle, ReachObstacleV2)
 
 
 def register(name: str) -> Callable[[type], type]:

@@ -76,6 +76,23 @@ def _dtw_reference(a, b):
     return D[n, m]
 
 
+def test_symmetric_mean_distance_sees_a_skipped_part():
+    ref = np.stack([np.linspace(0.0, 1.0, 101), np.zeros(101)], axis=1)
+    assert metrics.symmetric_mean_distance(ref, ref) == pytest.approx(0.0, abs=1e-12)
+    half = ref[50:]  # on the reference all along, but skips its first half
+    assert metrics.mean_reference_distance(half, ref) < 0.005  # resampled between ref points
+    # reference -> path: the skipped half averages 0.25 over half the samples
+    assert metrics.symmetric_mean_distance(half, ref) == pytest.approx(0.5 * 0.125, abs=0.01)
+    shifted = ref + np.array([0.0, 0.1])
+    assert metrics.symmetric_mean_distance(shifted, ref) == pytest.approx(0.1, abs=1e-9)
+    a, b = half, shifted
+    assert metrics.symmetric_mean_distance(a, b) == pytest.approx(
+        metrics.symmetric_mean_distance(b, a), abs=1e-12
+    )
+    with pytest.raises(InvalidInputError):
+        metrics.symmetric_mean_distance(ref, np.zeros((3, 3)))
+
+
 def test_dtw_matches_the_textbook_recursion():
     rng = np.random.default_rng(0)
     a = np.cumsum(rng.normal(size=(40, 2)), axis=0)
