@@ -8,6 +8,7 @@ registry's built-in list.
 from envs.tasks.base import Intent, StartBoxConfig, StepInfo, Task, TaskConfig
 from envs.tasks.env import TaskEnv
 from envs.tasks.lasa_arm import LasaArm, LasaArmConfig
+from envs.tasks.lasa_arm_v2 import LasaArmV2, LasaArmV2Config
 from envs.tasks.polish import Polish, PolishConfig
 from envs.tasks.reach_obstacle import ReachObstacle, ReachObstacleConfig
 
@@ -15,6 +16,8 @@ __all__ = [
     "Intent",
     "LasaArm",
     "LasaArmConfig",
+    "LasaArmV2",
+    "LasaArmV2Config",
     "Polish",
     "PolishConfig",
     "ReachObstacle",

@@ -43,5 +43,11 @@ def test_names_users_import_keep_working():
 
     assert CartesianVelocityController is New and run_task is new_run and TaskEnv is NewEnv
     assert ControllerConfig().mode == "position"
-    assert envs.ALL == ("lasa-arm-v1", "polish-v1", "reach-obstacle-v1", "reach-obstacle-v2")
+    assert envs.ALL == (
+        "lasa-arm-v1",
+        "lasa-arm-v2",
+        "polish-v1",
+        "reach-obstacle-v1",
+        "reach-obstacle-v2",
+    )
     assert callable(envs.load)

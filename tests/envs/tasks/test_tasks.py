@@ -15,7 +15,7 @@ from envs.tasks.paths import ReferencePath
 from envs.tasks.polish import PolishTracker
 from envs.tasks.registry import get, make_task, register
 
-NAMES = ("lasa-arm-v1", "polish-v1", "reach-obstacle-v1", "reach-obstacle-v2")
+NAMES = ("lasa-arm-v1", "lasa-arm-v2", "polish-v1", "reach-obstacle-v1", "reach-obstacle-v2")
 
 
 # ------------------------------------------------------------------ registry
