@@ -13,9 +13,10 @@ with ``[0x4C415341, seed]`` (so the same seed gives the same shape on both arms)
 
 Starts (in the plane, normalised units mapped to the world):
 
-- training: the first point of a training demo (0-4, drawn with the run's generator) plus a
-  uniform in-plane offset of up to ``train_start_noise`` per axis; the training start
-  region is the union of these five squares;
+- training: the first point of a training demo (0-4) plus a uniform in-plane offset of up
+  to ``train_start_noise`` per axis (the training start region is the union of these five
+  squares); the first demo is drawn with the run's generator, the next ones follow in
+  farthest-first order of their first points, cycling;
 - evaluation: the protocol's ``ood_ring`` starts (lasa-rollouts-v4): for demo ``i``, 4
   points ``x_i[0] + r L (cos t, sin t)``, ``t = 2 pi i / 7 + {0, 1, 2, 3} pi / 2``, at
   ``r = eval_ring_fraction`` (the protocol's 0.0625 by default) of the motion extent L;
@@ -53,6 +54,7 @@ __all__ = [
     "ShapeTracker",
     "default_config",
     "draw_shape",
+    "farthest_first",
     "ring_starts",
 ]
 
@@ -148,6 +150,22 @@ def ring_starts(first_points: np.ndarray, demos: tuple[int, ...], radius: float)
     return np.array(out)
 
 
+def farthest_first(points: np.ndarray, first: int) -> list[int]:
+    """All indices of ``points`` (N, d) in greedy farthest-point order from ``first``.
+
+    Each next index is the point farthest from the nearest already chosen one (ties: the
+    lowest index).
+    """
+    chosen = [int(first)]
+    nearest = np.linalg.norm(points - points[first], axis=1)
+    while len(chosen) < len(points):
+        nearest[chosen] = -1.0
+        j = int(np.argmax(nearest))
+        chosen.append(j)
+        nearest = np.minimum(nearest, np.linalg.norm(points - points[j], axis=1))
+    return chosen
+
+
 def square_distance(points: np.ndarray, centers: np.ndarray, half: float) -> np.ndarray:
     """Distance from each point (N, 2) to the nearest of the squares of half size ``half``
     centred on ``centers`` (M, 2), axis-aligned (the same unit as the inputs), (N,)."""
@@ -241,6 +259,8 @@ class LasaArmV2(LasaPlaneTask):
         self._eval_demo = demo_of[keep]
         self.eval_separation = sep[keep]
         self._train_demo: dict[bytes, int] = {}
+        self._train_order: list[int] = []
+        self._train_count = 0
 
     def _validate(self) -> None:
         from lmds import lasa
@@ -266,10 +286,21 @@ class LasaArmV2(LasaPlaneTask):
         return self._planar_learner(name, settings, ())
 
     def training_start(self, rng: np.random.Generator) -> np.ndarray:
-        """The first point of a training demo (drawn) plus an in-plane offset, (3,) [m]."""
+        """The first point of the next training demo plus an in-plane offset, (3,) [m].
+
+        The first call draws the first demo; the demos then follow in farthest-first
+        order (:func:`farthest_first`), cycling after the fifth, so the teacher shows the
+        most different starts first (on a shape with two groups of starts, the second
+        episode starts in the other group).
+        """
         from lmds import lasa
 
-        demo = lasa.TRAIN_DEMOS[int(rng.integers(0, len(lasa.TRAIN_DEMOS)))]
+        if not self._train_order:
+            first = int(rng.integers(0, len(lasa.TRAIN_DEMOS)))
+            firsts = self.motion.positions[list(lasa.TRAIN_DEMOS), 0]
+            self._train_order = [lasa.TRAIN_DEMOS[i] for i in farthest_first(firsts, first)]
+        demo = self._train_order[self._train_count % len(self._train_order)]
+        self._train_count += 1
         offset = rng.uniform(-1.0, 1.0, 2) * self.config.train_start_noise
         start = self.demos_world[demo, 0] + self.basis @ offset
         self._train_demo[start.tobytes()] = demo

@@ -139,3 +139,18 @@ def test_the_original_ds_fails_and_two_taught_episodes_draw_the_shape():
     assert taught["converged"] and taught["solved"]  # measured: 2 episodes, 92 points
     drawn = taught["evaluation"][0]["metrics"]["symmetric_distance_rel"]
     assert drawn < tol < line
+
+
+def test_training_starts_show_the_most_different_demos_first():
+    for seed in range(5):
+        task = make_task("lasa-arm-v2", "kuka", {"shape": "Multi_Models_4"})
+        rng = np.random.default_rng(seed)
+        starts = [task.training_start(rng) for _ in range(7)]
+        demos = [task.reference_demo(s) for s in starts]
+        assert sorted(demos[:5]) == list(lasa.TRAIN_DEMOS) and demos[5:] == demos[:2]
+        # demos 0-3 start in one group, demo 4 in the other: the first two episodes
+        # start in different groups
+        assert (demos[0] == 4) != (demos[1] == 4)
+        for s, d in zip(starts, demos, strict=True):
+            gap = np.abs((s - task.demos_world[d, 0]) @ task.basis)
+            assert gap.max() <= task.config.train_start_noise + 1e-12
