@@ -66,13 +66,15 @@ SHAPE_STREAM = 0x4C415341
 class LasaArmV2Config(LasaPlaneConfig):
     """Settings of ``lasa-arm-v2`` (world frame, [m], [s]).
 
-    Attributes (beyond :class:`envs.tasks.lasa_plane.LasaPlaneConfig`; ``shape`` defaults
-    to ``""``: drawn per seed from the 30 shapes; ``lasa_lengthscale`` to 0.25, not the
-    LASA benchmark's 0.15, so that corrections made from the training starts reach the
-    evaluation ring):
+    Attributes (beyond :class:`envs.tasks.lasa_plane.LasaPlaneConfig`):
+        shape: the LASA shape, one of :data:`lmds.lasa.NAMES`, or ``""`` (the default):
+            drawn per seed from the 30.
+        lasa_lengthscale: the planar GP-MDS lengthscale in normalised units, 0.25 (the
+            LASA benchmark's is 0.15), so that corrections made from the training
+            starts reach the evaluation ring.
         train_start_noise: largest in-plane offset of a training start per axis [m].
-        eval_ring_fraction: radius of the evaluation ring around each held-out demo's
-            first point, a fraction of the motion extent L (protocol ood_ring: 0.0625).
+        eval_ring_fraction: radius of the evaluation ring around each demo's first
+            point, a fraction of the motion extent L (protocol ood_ring: 0.0625).
         min_start_separation: smallest in-plane distance between an evaluation start
             and the training start region [m]; closer ring points are dropped.
         n_eval_starts: evaluation starts (the first ring points kept, held-out demos'
