@@ -83,6 +83,30 @@ def symmetric_mean_distance(path: np.ndarray, reference: np.ndarray, n: int = 20
     return 0.5 * (float(np.mean(to_ref)) + float(np.mean(to_path)))
 
 
+def reference_gap(path: np.ndarray, reference: np.ndarray, n: int = 200) -> float:
+    """The largest distance from the reference to a path: how much of it the path missed.
+
+    Both curves are resampled to ``n`` points evenly in arc length; the result is the
+    largest distance from a reference sample to the nearest path sample (the directed
+    Hausdorff distance from the reference to the path, on the samples). A path that skips
+    part of the reference scores that part's distance from the path, however close the
+    rest runs.
+
+    Args:
+        path: shape (K, d) [u], K >= 1.
+        reference: shape (M, d) [u], M >= 1.
+        n: resampling count, >= 2.
+
+    Returns:
+        The largest gap [u].
+    """
+    reference = as_points(reference, np.shape(path)[1], "reference")
+    a = resample_by_arc_length(path, n)
+    b = resample_by_arc_length(reference, n)
+    to_path, _ = cKDTree(a).query(b)
+    return float(np.max(to_path))
+
+
 def dtw_distance(path: np.ndarray, demo: np.ndarray, n: int = 100) -> float:
     """Classic dynamic time warping distance, per point.
 

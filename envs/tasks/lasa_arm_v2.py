@@ -28,11 +28,13 @@ Starts (in the plane, normalised units mapped to the world):
   fewer candidates left is a ConfigError.
 
 Success (:class:`ShapeTracker`): the end effector comes within ``success_tolerance`` of the
-attractor, and the drawn path's two-sided distance to the start's reference (the start,
-then the whole reference demo), :func:`lmds.metrics.symmetric_mean_distance` (200
-arc-length samples each), divided by the shape's extent in the world (``L s``, the
-diagonal of the mapped demos' bounding box), is at most ``shape_tolerance``. A path that
-skips part of the shape fails on the reference-to-path half.
+attractor, and, against the start's reference (the start, then the whole reference demo),
+both divided by the shape's extent in the world (``L s``, the diagonal of the mapped
+demos' bounding box): the drawn path's two-sided mean distance
+(:func:`lmds.metrics.symmetric_mean_distance`, 200 arc-length samples each) is at most
+``shape_tolerance``, and the largest distance from the reference to the path
+(:func:`lmds.metrics.reference_gap`) at most ``gap_tolerance``. A path that skips part of
+the shape fails on the second even where the mean is diluted by the part it draws.
 """
 
 from __future__ import annotations
@@ -82,6 +84,8 @@ class LasaArmV2Config(LasaPlaneConfig):
         success_tolerance: distance to the attractor that counts as reached [m].
         shape_tolerance: largest two-sided mean distance between the drawn path and the
             start's reference, as a fraction of the shape's extent in the world.
+        gap_tolerance: largest distance from a point of the reference to the drawn path
+            (the part of the shape it missed), as a fraction of the shape's extent.
     """
 
     time_limit: float = 25.0
@@ -98,14 +102,21 @@ class LasaArmV2Config(LasaPlaneConfig):
     min_start_separation: float = 0.008
     n_eval_starts: int = 6
     success_tolerance: float = 0.01
-    shape_tolerance: float = 0.05
+    shape_tolerance: float = 0.075
+    gap_tolerance: float = 0.15
 
     allow_drawn_shape = True
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self._check_plane(
-            ("eval_ring_fraction", "min_start_separation", "success_tolerance", "shape_tolerance")
+            (
+                "eval_ring_fraction",
+                "min_start_separation",
+                "success_tolerance",
+                "shape_tolerance",
+                "gap_tolerance",
+            )
         )
         if not (math.isfinite(self.train_start_noise) and self.train_start_noise >= 0):
             raise ConfigError(
@@ -187,6 +198,7 @@ class ShapeTracker:
         self.path: list[np.ndarray] = []
         self.final_distance = math.inf
         self.sym: float | None = None
+        self.gap: float | None = None
         self._k = 0
 
     def update(self, t: float, x: np.ndarray, v: np.ndarray, contact: bool) -> None:
@@ -199,32 +211,34 @@ class ShapeTracker:
             self.path.append(x)
             self._score()
             self.done = True
-            self.success = (
-                self.sym is not None and self.relative <= self.task.config.shape_tolerance
-            )
-            if not self.success:
+            c, e = self.task.config, self.task.extent
+            near = self.sym is not None and self.sym / e <= c.shape_tolerance
+            whole = self.gap is not None and self.gap / e <= c.gap_tolerance
+            self.success = near and whole
+            if not near:
                 self.failure = "path too far from the reference demonstration"
-
-    @property
-    def relative(self) -> float:
-        """The two-sided distance over the shape's extent (inf before any score)."""
-        return math.inf if self.sym is None else self.sym / self.task.extent
+            elif not whole:
+                self.failure = "path missed part of the reference demonstration"
 
     def _score(self) -> None:
-        from lmds.metrics import symmetric_mean_distance
+        from lmds.metrics import reference_gap, symmetric_mean_distance
 
         path = np.array(self.path)
         if len(path) < 2:
             return
         self.sym = symmetric_mean_distance(path, self.reference)
+        self.gap = reference_gap(path, self.reference)
 
     def metrics(self) -> dict[str, Any]:
         if self.sym is None:
             self._score()
+        e = self.task.extent
         return {
             "final_distance_m": self.final_distance,
             "symmetric_distance_m": self.sym,
-            "symmetric_distance_rel": None if self.sym is None else self.relative,
+            "symmetric_distance_rel": None if self.sym is None else self.sym / e,
+            "reference_gap_m": self.gap,
+            "reference_gap_rel": None if self.gap is None else self.gap / e,
         }
 
 

@@ -91,6 +91,10 @@ def test_symmetric_mean_distance_sees_a_skipped_part():
     )
     with pytest.raises(InvalidInputError):
         metrics.symmetric_mean_distance(ref, np.zeros((3, 3)))
+    # the largest gap: the skipped half's far end, 0.5 from the path; a shift's offset
+    assert metrics.reference_gap(half, ref) == pytest.approx(0.5, abs=0.01)
+    assert metrics.reference_gap(ref, half) == pytest.approx(0.0, abs=0.01)
+    assert metrics.reference_gap(shifted, ref) == pytest.approx(0.1, abs=1e-9)
 
 
 def test_dtw_matches_the_textbook_recursion():

@@ -22,6 +22,7 @@ from lmds.metrics import mean_reference_distance
         ({"n_eval_starts": 29}, ConfigError, "n_eval_starts"),
         ({"train_start_noise": -0.001}, ConfigError, "train_start_noise"),
         ({"shape_tolerance": 0.0}, ConfigError, "shape_tolerance"),
+        ({"gap_tolerance": -1.0}, ConfigError, "gap_tolerance"),
         ({"eval_ring_fraction": -0.1}, ConfigError, "eval_ring_fraction"),
         ({"shape": "Sshape", "n_eval_starts": 28}, ConfigError, "min_start_separation"),
     ],
@@ -103,10 +104,25 @@ def test_two_sided_criterion_passes_the_reference_and_fails_a_skipping_path():
     assert mean_reference_distance(dense, ref) < task.config.shape_tolerance * task.extent
     tracker = _track(task, dense)
     assert tracker.done and not tracker.success
-    assert tracker.metrics()["symmetric_distance_rel"] > task.config.shape_tolerance
+    assert tracker.metrics()["reference_gap_rel"] > task.config.gap_tolerance
     # the straight line of the original DS fails
     line = np.linspace(start, task.attractor, 400)
     assert not _track(task, line).success
+
+
+def test_a_skip_the_mean_dilutes_is_caught_by_the_gap():
+    task = make_task("lasa-arm-v2", "kuka", {"shape": "Saeghe"})
+    start = task.eval_starts()[0]
+    ref = task.reference(start)
+    skip = np.vstack([start, ref[500:]])
+    dense = np.vstack([np.linspace(skip[i], skip[i + 1], 40) for i in range(len(skip) - 1)])
+    tracker = _track(task, dense)
+    got = tracker.metrics()
+    assert got["symmetric_distance_rel"] < task.config.shape_tolerance  # measured: 0.04
+    assert got["reference_gap_rel"] > task.config.gap_tolerance  # measured: 0.23
+    assert (
+        not tracker.success and tracker.failure == "path missed part of the reference demonstration"
+    )
 
 
 def test_two_sided_criterion_at_its_boundary():
@@ -121,6 +137,11 @@ def test_two_sided_criterion_at_its_boundary():
         task = make_task("lasa-arm-v2", "kuka", {"shape": "Sshape", "shape_tolerance": tol})
         tracker = _track(task, shifted)
         assert tracker.done and tracker.success is expect, tol
+    gap = _track(base, shifted).metrics()["reference_gap_rel"]
+    assert rel < gap < 0.02 / base.extent
+    for tol, expect in ((gap * 1.01, True), (gap * 0.99, False)):
+        task = make_task("lasa-arm-v2", "kuka", {"shape": "Sshape", "gap_tolerance": tol})
+        assert _track(task, shifted).success is expect, tol
 
 
 def test_the_original_ds_fails_and_two_taught_episodes_draw_the_shape():
