@@ -45,6 +45,7 @@ def test_names_users_import_keep_working():
     assert ControllerConfig().mode == "position"
     assert envs.ALL == (
         "lasa-arm-v1",
+        "lasa-arm-v2",
         "polish-v1",
         "polish-v2",
         "reach-obstacle-v1",

@@ -15,7 +15,14 @@ from envs.tasks.paths import ReferencePath
 from envs.tasks.polish import PolishTracker
 from envs.tasks.registry import get, make_task, register
 
-NAMES = ("lasa-arm-v1", "polish-v1", "polish-v2", "reach-obstacle-v1", "reach-obstacle-v2")
+NAMES = (
+    "lasa-arm-v1",
+    "lasa-arm-v2",
+    "polish-v1",
+    "polish-v2",
+    "reach-obstacle-v1",
+    "reach-obstacle-v2",
+)
 
 
 # ------------------------------------------------------------------ registry
