@@ -20,6 +20,7 @@ deliberate change: ``python tests/envs/test_regression.py [--all]`` rewrites the
 from __future__ import annotations
 
 import json
+import os
 import sys
 import warnings
 from pathlib import Path
@@ -29,7 +30,8 @@ import numpy as np
 import pytest
 
 from envs.provenance import drift_warning
-from envs.teaching.loop import run_task
+from envs.sweep.job import execute
+from lmds._parallel import map_ordered
 
 THRESHOLDS = Path(__file__).with_name("regression_thresholds.json")
 
@@ -45,12 +47,27 @@ def _case_id(case: dict[str, Any]) -> str:
     return name + (f"-{shape}" if shape else "")
 
 
+WORKERS = max(1, min(2, os.cpu_count() or 1))
+"""Seeds run side by side on this many spawned processes (each run is seeded alone, so the
+numbers do not depend on it)."""
+
+
 def measure(case: dict[str, Any]) -> dict[str, Any]:
     """Run a case over its seeds; its success rate, evaluation rate, episodes to success."""
-    results = [
-        run_task(case["task"], case["arm"], seed, case["teacher"], dict(case["overrides"]))
+    jobs = [
+        {
+            "task": case["task"],
+            "arm": case["arm"],
+            "seed": seed,
+            "teacher": case["teacher"],
+            "overrides": dict(case["overrides"]),
+        }
         for seed in case["seeds"]
     ]
+    if len(jobs) == 1:
+        results = [execute(jobs[0])]
+    else:
+        results = [r for _, r in map_ordered(execute, jobs, min(WORKERS, len(jobs)))]
     ets = [r["episodes_to_success"] for r in results if r["episodes_to_success"] is not None]
     return {
         "success_rate": float(np.mean([r["success"] for r in results])),
