@@ -12,9 +12,13 @@ The cases, their thresholds and the rates measured when they were set are kept i
 - ``min_solved_rate`` / ``max_solved_rate``: fraction of seeds whose run is ``solved``
   (converged and the held-out evaluation passed), used by the v2 cases.
 
-Cases marked ``"slow": true`` run with ``-m slow``. To re-measure the rates after a
-deliberate change: ``python tests/envs/test_regression.py [--all]`` rewrites the
-``measured`` entries (thresholds are edited by hand).
+Cases marked ``"slow": true`` run with ``-m slow``. Cases with ``"tier": "measurement"``
+(also slow) hold the thresholds of the v2 tasks over their 10 measured seeds and run
+only with ``-m measurement`` (about 80 min on 2 cores); CI runs ``-m "slow and not
+measurement"``, where each v2 task, arm and teacher has a case on seeds 0-2 whose
+thresholds come from the same measurement (each seed's run is deterministic). To
+re-measure the rates after a deliberate change: ``python tests/envs/test_regression.py
+[--all]`` rewrites the ``measured`` entries (thresholds are edited by hand).
 """
 
 from __future__ import annotations
@@ -42,7 +46,7 @@ def _cases() -> list[dict[str, Any]]:
 
 def _case_id(case: dict[str, Any]) -> str:
     shape = case["overrides"].get("shape")
-    kind = "full" if case.get("slow") else "fast"
+    kind = "fast" if not case.get("slow") else case.get("tier", "full")
     name = f"{case['task']}-{case['arm']}-{case['teacher']}-{kind}"
     return name + (f"-{shape}" if shape else "")
 
@@ -81,6 +85,8 @@ def _params() -> list[Any]:
     out = []
     for case in _cases():
         marks = [pytest.mark.slow] if case.get("slow") else []
+        if case.get("tier") == "measurement":
+            marks.append(pytest.mark.measurement)
         out.append(pytest.param(case, id=_case_id(case), marks=marks))
     return out
 
@@ -96,6 +102,11 @@ def test_thresholds_file_is_consistent():
             rate = measured[key.removeprefix("min_").removeprefix("max_")]
             ok = rate >= case[key] if key.startswith("min_") else rate <= case[key]
             assert ok, f"{_case_id(case)}: the measured {key} does not meet its own threshold"
+    ci = {(c["task"], c["arm"], c["teacher"]) for c in cases if c.get("tier") != "measurement"}
+    for case in cases:
+        if case.get("tier") == "measurement":  # its seeds 0-2 run in CI
+            assert len(case["seeds"]) >= 10, _case_id(case)
+            assert (case["task"], case["arm"], case["teacher"]) in ci, _case_id(case)
     baselines = {(c["task"], c["teacher"]) for c in cases if "max_success_rate" in c}
     assert {("reach-obstacle-v1", "none"), ("polish-v1", "none")} <= baselines
 
