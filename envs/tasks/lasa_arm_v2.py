@@ -86,10 +86,13 @@ class LasaArmV2Config(LasaPlaneConfig):
             start's reference, as a fraction of the shape's extent in the world.
         gap_tolerance: largest distance from a point of the reference to the drawn path
             (the part of the shape it missed), as a fraction of the shape's extent.
+        min_episodes: training episodes run before the first that succeeds without an
+            absorbed correction can end the loop (10: the starts cycle through the five
+            training demos, so each is shown twice).
     """
 
     time_limit: float = 25.0
-    max_episodes: int = 10
+    max_episodes: int = 15
     max_speed: float = 0.2
     teacher_tolerance: float = 0.015
     teacher_speed: float = 0.08
@@ -104,6 +107,7 @@ class LasaArmV2Config(LasaPlaneConfig):
     success_tolerance: float = 0.01
     shape_tolerance: float = 0.075
     gap_tolerance: float = 0.15
+    min_episodes: int = 10
 
     allow_drawn_shape = True
 
@@ -122,6 +126,11 @@ class LasaArmV2Config(LasaPlaneConfig):
             raise ConfigError(
                 f"train_start_noise must be a non-negative finite number, "
                 f"got {self.train_start_noise!r}"
+            )
+        if not 1 <= self.min_episodes <= self.max_episodes:
+            raise ConfigError(
+                f"min_episodes must be in 1..max_episodes ({self.max_episodes}), "
+                f"got {self.min_episodes}"
             )
         if not 1 <= self.n_eval_starts <= 28:
             raise ConfigError(

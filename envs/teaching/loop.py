@@ -11,7 +11,10 @@
    pairs): ``learning="online"`` when each correction ends (during the episode),
    ``"episode"`` after the episode. The loop stops after the first episode that
    succeeds with no intervention, or with only corrections the learner could not absorb
-   (:func:`converged_episode`), or after ``max_episodes``.
+   (:func:`converged_episode`), or after ``max_episodes``. A task whose config sets
+   ``min_episodes = n`` runs at least ``n`` training episodes before such an episode
+   can stop it (``lasa-arm-v2``: 10, each training demo shown twice); the others can
+   stop from the first.
 3. Evaluation without the teacher from the task's deterministic held-out starts.
 
 One ``np.random.Generator`` per run (from the seed, owned by the environment) draws the
@@ -311,6 +314,7 @@ def _run_loop(
 
     episodes_out: list[dict[str, Any]] = []
     to_success: int | None = None
+    min_episodes = int(getattr(task.config, "min_episodes", 1))
     for k in range(task.config.max_episodes):
         start = task.training_start(env.rng)
         s = run.episode(k, "train", start)
@@ -321,7 +325,7 @@ def _run_loop(
             f"{s['interventions']} correction(s) {s['correction_time_s']:.1f} s, "
             f"{s['points_total']} points"
         )
-        if converged_episode(s):
+        if k + 1 >= min_episodes and converged_episode(s):
             to_success = k + 1
             break
 

@@ -22,6 +22,8 @@ from lmds.metrics import mean_reference_distance
         ({"n_eval_starts": 29}, ConfigError, "n_eval_starts"),
         ({"train_start_noise": -0.001}, ConfigError, "train_start_noise"),
         ({"shape_tolerance": 0.0}, ConfigError, "shape_tolerance"),
+        ({"min_episodes": 0}, ConfigError, "min_episodes"),
+        ({"min_episodes": 16}, ConfigError, r"min_episodes must be in 1\.\.max_episodes \(15\)"),
         ({"gap_tolerance": -1.0}, ConfigError, "gap_tolerance"),
         ({"eval_ring_fraction": -0.1}, ConfigError, "eval_ring_fraction"),
         ({"shape": "Sshape", "n_eval_starts": 28}, ConfigError, "min_start_separation"),
@@ -145,7 +147,7 @@ def test_two_sided_criterion_at_its_boundary():
 
 
 def test_the_original_ds_fails_and_two_taught_episodes_draw_the_shape():
-    cfg = {"shape": "CShape", "n_eval_starts": 1}
+    cfg = {"shape": "CShape", "n_eval_starts": 1, "min_episodes": 1}
     none = run_task("lasa-arm-v2", "kuka", 0, "none", cfg, episodes=1)
     assert none["points_kept"] == 0
     assert not none["converged"] and not none["solved"]
@@ -175,3 +177,16 @@ def test_training_starts_show_the_most_different_demos_first():
         for s, d in zip(starts, demos, strict=True):
             gap = np.abs((s - task.demos_world[d, 0]) @ task.basis)
             assert gap.max() <= task.config.train_start_noise + 1e-12
+
+
+def test_the_loop_runs_min_episodes_before_a_clean_episode_can_end_it():
+    # JShape_2 (seed 4): the second episode needs no correction; with the default rule
+    # of lasa-arm-v2 (min_episodes) it cannot end the loop before the third
+    cfg = {"n_eval_starts": 1, "max_episodes": 3}
+    early = run_task("lasa-arm-v2", "kuka", 4, "perfect", {**cfg, "min_episodes": 1})
+    assert [e["interventions"] for e in early["episodes"]] == [1, 0]
+    assert early["episodes_to_success"] == 2
+    late = run_task("lasa-arm-v2", "kuka", 4, "perfect", {**cfg, "min_episodes": 3})
+    assert [e["interventions"] for e in late["episodes"]][:2] == [1, 0]
+    assert len(late["episodes"]) == 3 and late["episodes_to_success"] == 3
+    assert late["converged"] and late["config"]["min_episodes"] == 3
