@@ -2,7 +2,7 @@
 
     lmds-bench suite --teachers perfect --seeds 0-4 \\
         --learners gpmds,gpmds-dense,additive-gp,gmr,none --out results/arm-learners
-    .venv/bin/python scripts/arm_learners_table.py results/arm-learners
+    .venv/bin/python scripts/arm_learners_table.py results/arm-learners [MORE...] [--seeds 0-4]
 
 One row per task, arm and learner over the runs found (``run_status == "ok"``; others
 counted as failed): runs, loop converged (runs whose loop reached a converged episode),
@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from envs.outputs.report_learners import figures, learner_of
+from envs.sweep.spec import parse_seeds
 
 
 def table(records: list[dict[str, Any]], order: list[str] | None = None) -> str:
@@ -62,7 +63,8 @@ def table(records: list[dict[str, Any]], order: list[str] | None = None) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("store", help="the sweep's --out folder")
+    parser.add_argument("store", nargs="+", help="the sweeps' --out folders")
+    parser.add_argument("--seeds", default="", help="only these seeds, e.g. 0-4 (default all)")
     parser.add_argument(
         "--order",
         default="gpmds,gpmds-dense,additive-gp,gmr,none",
@@ -70,16 +72,19 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--teacher", default="perfect", help="only runs of this teacher")
     args = parser.parse_args(argv)
+    seeds = set(parse_seeds(args.seeds)) if args.seeds else None
     records = []
-    for path in sorted(Path(args.store).glob("*.json")):
+    for path in sorted(p for store in args.store for p in Path(store).glob("*.json")):
         try:
             doc = json.loads(path.read_text())
         except (OSError, json.JSONDecodeError):
             continue
-        if isinstance(doc, dict) and "task" in doc and doc.get("teacher") == args.teacher:
+        if not (isinstance(doc, dict) and "task" in doc and doc.get("teacher") == args.teacher):
+            continue
+        if seeds is None or doc.get("seed") in seeds:
             records.append(doc)
     if not records:
-        print(f"no runs of teacher {args.teacher!r} in {args.store}", file=sys.stderr)
+        print(f"no runs of teacher {args.teacher!r} in {', '.join(args.store)}", file=sys.stderr)
         return 1
     print(table(records, args.order.split(",")))
     return 0

@@ -1,8 +1,9 @@
-"""Print a per-task, per-arm, per-teacher table of a result store (one JSON per run).
+"""Print a per-task, per-arm, per-teacher table of result stores (one JSON per run).
 
     lmds-bench suite --tasks reach-obstacle-v2 --teachers perfect,noisy,late,none \\
         --seeds 0-9 --out results/v2
-    .venv/bin/python scripts/task_table.py results/v2 [--metric eval_force_error_mean_n_mean ...]
+    .venv/bin/python scripts/task_table.py results/v2 [MORE...] \\
+        [--metric eval_force_error_mean_n_mean ...]
 
 One row per task, arm and teacher (and learner, when the store holds more than one) over
 the runs found (``run_status == "ok"``; others are counted in *failed*): seeds, loop
@@ -98,18 +99,19 @@ def load(store: Path) -> list[dict[str, Any]]:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("store", type=Path, help="a folder of run JSON files (a sweep store)")
+    p.add_argument("store", type=Path, nargs="+", help="folders of run JSON files (sweep stores)")
     p.add_argument("--metric", action="append", default=[], help="a metrics key to average")
     p.add_argument("--tasks", default="", help="comma-separated tasks to keep (default all)")
     args = p.parse_args(argv)
-    if not args.store.is_dir():
-        p.error(f"{args.store} is not a folder")
-    records = load(args.store)
+    for store in args.store:
+        if not store.is_dir():
+            p.error(f"{store} is not a folder")
+    records = [r for store in args.store for r in load(store)]
     if args.tasks:
         keep = set(args.tasks.split(","))
         records = [r for r in records if r["task"] in keep]
     if not records:
-        p.error(f"no run records in {args.store}")
+        p.error(f"no run records in {', '.join(map(str, args.store))}")
     print(table(records, tuple(args.metric)))
     return 0
 
