@@ -7,9 +7,9 @@ import json
 import os
 import subprocess
 import sys
-import textwrap
 
 import pytest
+from learner_plugin import write_distribution
 
 from envs.cli import main
 
@@ -74,42 +74,8 @@ def test_suite_with_two_learners_stores_a_run_of_each(tmp_path, capsys):
     assert "learner" in table and "none" in table
 
 
-_PLUGIN = """
-    import numpy as np
-
-
-    class Damped:
-        def __init__(self, original, factor):
-            self._f, self.factor, self.n_points = original, factor, 0
-            self.dim, self.attractor = original.dim, original.attractor
-
-        def velocity(self, x):
-            return self.factor * self._f.velocity(x)
-
-        def velocity_batch(self, X):
-            return self.factor * self._f.velocity_batch(X)
-
-        def add_demonstration(self, X, Xdot):
-            self.n_points += len(X)
-            return len(X)
-
-
-    def make_damped(original, *, factor: float = 0.5):
-        \"\"\"The original DS slowed down by a constant factor.\"\"\"
-        return Damped(original, factor)
-"""
-
-
 def test_an_entry_point_learner_is_listed_and_runs(tmp_path):
-    pkg = tmp_path / "lmds_damped_cli"
-    pkg.mkdir()
-    (pkg / "__init__.py").write_text(textwrap.dedent(_PLUGIN))
-    info = tmp_path / "lmds_damped_cli-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: lmds_damped_cli\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text(
-        "[lmds_bench.learners]\ndamped = lmds_damped_cli:make_damped\n"
-    )
+    write_distribution(tmp_path, "lmds_damped_cli", "0.1", ["damped = lmds_damped_cli:make_damped"])
     env = {**os.environ, "PYTHONPATH": str(tmp_path), "MUJOCO_GL": "disable"}
     cli = [sys.executable, "-m", "envs.cli"]
     listed = subprocess.run([*cli, "list"], env=env, capture_output=True, text=True, check=True)

@@ -1,8 +1,8 @@
 import json
-import textwrap
 
 import numpy as np
 import pytest
+from learner_plugin import write_distribution
 
 from lmds import GPMDS, InvalidInputError, LinearDS, LMDSError, lasa
 from lmds.exceptions import LearnerLoadError, UnknownLearnerError
@@ -206,56 +206,21 @@ def test_registry_lists_describes_and_rejects_bad_names():
     assert resolve_settings("gpmds")["angle_tol"] == 0.1
 
 
-def _write_distribution(root, dist, module, body, entry):
-    pkg = root / module
-    pkg.mkdir()
-    (pkg / "__init__.py").write_text(textwrap.dedent(body))
-    info = root / f"{dist}-1.2.3.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: 1.2.3\n")
-    (info / "entry_points.txt").write_text(f"[lmds_bench.learners]\n{entry}\n")
-
-
 def test_third_party_learner_through_an_entry_point(tmp_path, monkeypatch):
-    body = """
-        import numpy as np
-
-
-        class Damped:
-            def __init__(self, original, factor):
-                self._f, self.factor, self.n_points = original, factor, 0
-                self.dim, self.attractor = original.dim, original.attractor
-
-            def velocity(self, x):
-                return self.factor * self._f.velocity(x)
-
-            def velocity_batch(self, X):
-                return self.factor * self._f.velocity_batch(X)
-
-            def add_demonstration(self, X, Xdot):
-                self.n_points += len(X)
-                return len(X)
-
-
-        def make_damped(original, *, factor: float = 0.5):
-            \"\"\"The original DS slowed down by a constant factor.
-
-            More text.
-            \"\"\"
-            return Damped(original, factor)
-
+    write_distribution(
+        tmp_path,
+        "lmds_damped_plugin",
+        "1.2.3",
+        [
+            "damped = lmds_damped_plugin:make_damped",
+            "not-a-learner = lmds_damped_plugin:make_broken",
+            "missing = lmds_damped_plugin_nowhere:factory",
+        ],
+        extra="""
 
         def make_broken(original):
             return object()
-    """
-    _write_distribution(
-        tmp_path,
-        "lmds_damped_plugin",
-        "lmds_damped_plugin",
-        body,
-        "damped = lmds_damped_plugin:make_damped\n"
-        "not-a-learner = lmds_damped_plugin:make_broken\n"
-        "missing = lmds_damped_plugin_nowhere:factory",
+        """,
     )
     assert "damped" not in names()
     monkeypatch.syspath_prepend(str(tmp_path))

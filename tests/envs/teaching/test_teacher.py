@@ -10,29 +10,9 @@ import pytest
 from envs.exceptions import UnknownNameError
 from envs.tasks.base import Intent
 from envs.tasks.paths import ReferencePath
-from envs.tasks.registry import make_task
 from envs.teaching.teacher import PROFILES, ScriptedTeacher
 
 DT = 0.002
-
-
-@pytest.fixture
-def config():
-    return dataclasses.replace(
-        make_task("reach-obstacle-v1").config,
-        teacher_tolerance=0.01,
-        teacher_contact_margin=0.02,
-        teacher_correction_time=0.5,
-        teacher_budget=0.8,
-        teacher_speed=0.1,
-        record_every=10,
-    )
-
-
-@pytest.fixture
-def intent():
-    pts = np.stack([np.linspace(0.5, 0.7, 201), np.zeros(201), np.full(201, 0.3)], axis=1)
-    return Intent(ReferencePath(pts))
 
 
 def drive(teacher, x0, v_policy, steps, clearance=np.inf):

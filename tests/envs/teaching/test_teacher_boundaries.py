@@ -12,7 +12,6 @@ import pytest
 
 from envs.tasks.base import Intent
 from envs.tasks.paths import ReferencePath
-from envs.tasks.registry import make_task
 from envs.teaching.teacher import ScriptedTeacher
 
 DT = 0.002
@@ -20,18 +19,10 @@ LINE = np.stack([np.linspace(0.5, 0.7, 201), np.zeros(201), np.full(201, 0.3)], 
 
 
 @pytest.fixture
-def config():
+def config(config):
+    """The shared teacher config with 1 cm noise and a late factor of 2."""
     return dataclasses.replace(
-        make_task("reach-obstacle-v1").config,
-        teacher_tolerance=0.01,
-        teacher_contact_margin=0.02,
-        teacher_correction_time=0.5,
-        teacher_budget=0.8,
-        teacher_speed=0.1,
-        teacher_noise=0.01,
-        teacher_late_factor=2.0,
-        teacher_late_blend=0.6,
-        record_every=10,
+        config, teacher_noise=0.01, teacher_late_factor=2.0, teacher_late_blend=0.6
     )
 
 
