@@ -15,7 +15,7 @@ The cases, their thresholds and the rates measured when they were set are kept i
 Cases marked ``"slow": true`` run with ``-m slow``. Cases with ``"tier": "measurement"``
 (also slow) hold the thresholds of the v2 tasks over their 10 measured seeds and run
 only with ``-m measurement`` (about 80 min on 2 cores); CI runs ``-m "slow and not
-measurement"``, where each v2 task, arm and teacher has a case on seeds 0-2 whose
+measurement"``, where each v2 task, arm and teacher has a case on seeds 0-1 whose
 thresholds come from the same measurement (each seed's run is deterministic). To
 re-measure the rates after a deliberate change: ``python tests/envs/test_regression.py
 [--all]`` rewrites the ``measured`` entries (thresholds are edited by hand).
@@ -104,7 +104,7 @@ def test_thresholds_file_is_consistent():
             assert ok, f"{_case_id(case)}: the measured {key} does not meet its own threshold"
     ci = {(c["task"], c["arm"], c["teacher"]) for c in cases if c.get("tier") != "measurement"}
     for case in cases:
-        if case.get("tier") == "measurement":  # its seeds 0-2 run in CI
+        if case.get("tier") == "measurement":  # its seeds 0-1 run in CI
             assert len(case["seeds"]) >= 10, _case_id(case)
             assert (case["task"], case["arm"], case["teacher"]) in ci, _case_id(case)
     baselines = {(c["task"], c["teacher"]) for c in cases if "max_success_rate" in c}
