@@ -14,7 +14,7 @@ The cases, their thresholds and the rates measured when they were set are kept i
 
 Cases marked ``"slow": true`` run with ``-m slow``. Cases with ``"tier": "measurement"``
 (also slow) hold the thresholds of the v2 tasks over their 10 measured seeds and run
-only with ``-m measurement`` (about 80 min on 2 cores); CI runs ``-m "slow and not
+only with ``-m measurement`` (about 1.5 h on 2 cores); CI runs ``-m "slow and not
 measurement"``, where each v2 task, arm and teacher has a case on seeds 0-1 whose
 thresholds come from the same measurement (each seed's run is deterministic). To
 re-measure the rates after a deliberate change: ``python tests/envs/test_regression.py
