@@ -19,8 +19,9 @@ reward is 1 on steps where the task has succeeded, else 0. An episode is
 stall) and ``truncated`` at the task's time limit.
 
 ``reset(seed=...)`` seeds the run's one ``np.random.Generator`` (the environment's
-``np_random``), which draws the training starts and the noisy teacher's noise; the same
-seed gives the same trajectory. ``reset(options={"start": [x, y, z]})`` starts from a
+``np_random``), which draws the training starts and the noisy teacher's noise, and
+starts the task's training schedule again (:meth:`envs.tasks.base.Task.restart`); the
+same seed gives the same trajectory. ``reset(options={"start": [x, y, z]})`` starts from a
 given point instead of a drawn training start.
 
 With ``teacher=`` one of :data:`envs.teacher.PROFILES` other than ``"none"``, the
@@ -121,6 +122,8 @@ class LmdsBenchEnv(gymnasium.Env):
                 obstacle.
         """
         super().reset(seed=seed)
+        if seed is not None:  # a new seed begins a new run: the task's schedule too
+            self._env.task.restart()
         rng = self.np_random
         self._env.rng = rng
         self._teacher.rng = rng

@@ -355,6 +355,15 @@ class Task(ABC):
         ``command(v)`` before each control step, ``measure()`` after it."""
         return None
 
+    def restart(self) -> None:
+        """Forget what earlier episodes set (a new run begins); the base task keeps nothing.
+
+        A task whose training starts follow a schedule (``lasa-arm-v2``: the demos in
+        farthest-first order) starts it again, so a generator seeded the same gives the
+        same starts.
+        """
+        return None
+
     def training_start(self, rng: np.random.Generator) -> np.ndarray:
         """A training start drawn uniformly from the config's start box, (3,) [m].
 

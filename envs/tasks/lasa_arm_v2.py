@@ -283,6 +283,10 @@ class LasaArmV2(LasaPlaneTask):
         self._eval = np.array([self._to_world(p) for p in ring[keep]])
         self._eval_demo = demo_of[keep]
         self.eval_separation = sep[keep]
+        self.restart()
+
+    def restart(self) -> None:
+        """Start the training schedule again: the next start draws the first demo."""
         self._train_demo: dict[bytes, int] = {}
         self._train_order: list[int] = []
         self._train_count = 0
