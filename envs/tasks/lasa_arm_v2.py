@@ -130,7 +130,7 @@ class LasaArmV2Config(LasaPlaneConfig):
         if not 1 <= self.min_episodes <= self.max_episodes:
             raise ConfigError(
                 f"min_episodes must be in 1..max_episodes ({self.max_episodes}), "
-                f"got {self.min_episodes}"
+                f"got {self.min_episodes}; lower it with --set min_episodes=N"
             )
         if not 1 <= self.n_eval_starts <= 28:
             raise ConfigError(
