@@ -28,7 +28,6 @@ time limit, and the drawn path's mean distance to the demonstrations
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -36,7 +35,7 @@ import numpy as np
 
 from envs.exceptions import ConfigError
 from envs.tasks.base import Intent
-from envs.tasks.lasa_plane import LasaPlaneConfig, LasaPlaneTask, PlanarPolicy
+from envs.tasks.lasa_plane import ArrivalTracker, LasaPlaneConfig, LasaPlaneTask, PlanarPolicy
 from envs.tasks.paths import ReferencePath
 
 __all__ = ["LasaArm", "LasaArmConfig", "PlanarPolicy", "default_config"]
@@ -76,34 +75,18 @@ def default_config() -> LasaArmConfig:
     return LasaArmConfig()
 
 
-class LasaTracker:
+class LasaTracker(ArrivalTracker):
     """Convergence to the attractor, then the drawn path against the demonstrations."""
 
     def __init__(self, task: LasaArm, reference: np.ndarray) -> None:
-        self.task = task
-        self.reference = reference
-        self.success = False
-        self.done = False
-        self.failure = ""
-        self.path: list[np.ndarray] = []
-        self.final_distance = math.inf
+        super().__init__(task, reference)
         self.mrd: float | None = None
         self.dtw: float | None = None
-        self._k = 0
 
-    def update(self, t: float, x: np.ndarray, v: np.ndarray, contact: bool) -> None:
-        if self._k % 5 == 0:
-            self.path.append(x)
-        self._k += 1
-        e = x - self.task.attractor
-        self.final_distance = math.sqrt(float(e @ e))
-        if self.final_distance < self.task.config.success_tolerance:
-            self.path.append(x)
-            self._score()
-            self.done = True
-            self.success = self.mrd is not None and self.mrd <= self.task.config.path_tolerance
-            if not self.success:
-                self.failure = "path too far from the demonstrations"
+    def _judge(self) -> str:
+        if self.mrd is not None and self.mrd <= self.task.config.path_tolerance:
+            return ""
+        return "path too far from the demonstrations"
 
     def _score(self) -> None:
         from lmds.metrics import dtw_distance, mean_reference_distance

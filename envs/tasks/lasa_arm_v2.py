@@ -47,7 +47,7 @@ import numpy as np
 
 from envs.exceptions import ConfigError
 from envs.tasks.base import Intent
-from envs.tasks.lasa_plane import LasaPlaneConfig, LasaPlaneTask, PlanarPolicy
+from envs.tasks.lasa_plane import ArrivalTracker, LasaPlaneConfig, LasaPlaneTask, PlanarPolicy
 from envs.tasks.paths import ReferencePath, densify
 
 __all__ = [
@@ -195,39 +195,21 @@ def square_distance(points: np.ndarray, centers: np.ndarray, half: float) -> np.
     return np.linalg.norm(excess, axis=2).min(axis=1)
 
 
-class ShapeTracker:
+class ShapeTracker(ArrivalTracker):
     """Reaching the attractor, then the drawn path's two-sided distance to its reference."""
 
     def __init__(self, task: LasaArmV2, reference: np.ndarray) -> None:
-        self.task = task
-        self.reference = reference
-        self.success = False
-        self.done = False
-        self.failure = ""
-        self.path: list[np.ndarray] = []
-        self.final_distance = math.inf
+        super().__init__(task, reference)
         self.sym: float | None = None
         self.gap: float | None = None
-        self._k = 0
 
-    def update(self, t: float, x: np.ndarray, v: np.ndarray, contact: bool) -> None:
-        if self._k % 5 == 0:
-            self.path.append(x)
-        self._k += 1
-        e = x - self.task.attractor
-        self.final_distance = math.sqrt(float(e @ e))
-        if self.final_distance < self.task.config.success_tolerance:
-            self.path.append(x)
-            self._score()
-            self.done = True
-            c, e = self.task.config, self.task.extent
-            near = self.sym is not None and self.sym / e <= c.shape_tolerance
-            whole = self.gap is not None and self.gap / e <= c.gap_tolerance
-            self.success = near and whole
-            if not near:
-                self.failure = "path too far from the reference demonstration"
-            elif not whole:
-                self.failure = "path missed part of the reference demonstration"
+    def _judge(self) -> str:
+        c, e = self.task.config, self.task.extent
+        if self.sym is None or self.sym / e > c.shape_tolerance:
+            return "path too far from the reference demonstration"
+        if self.gap is None or self.gap / e > c.gap_tolerance:
+            return "path missed part of the reference demonstration"
+        return ""
 
     def _score(self) -> None:
         from lmds.metrics import reference_gap, symmetric_mean_distance

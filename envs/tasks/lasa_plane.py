@@ -27,7 +27,7 @@ from envs.exceptions import ConfigError, UnknownNameError
 from envs.robot.scene import SceneConfig, TargetSpec
 from envs.tasks.base import Task, TaskConfig
 
-__all__ = ["LasaPlaneConfig", "LasaPlaneTask", "PlanarPolicy"]
+__all__ = ["ArrivalTracker", "LasaPlaneConfig", "LasaPlaneTask", "PlanarPolicy"]
 
 
 @dataclass(frozen=True)
@@ -211,6 +211,45 @@ class PlanarPolicy:
         P = self.to_plane(X)
         Pd = (np.asarray(Xdot, dtype=float) @ self.basis) / self.speed
         return int(self.model.add_demonstration(P, Pd))
+
+
+class ArrivalTracker:
+    """The shared half of the lasa-arm trackers: the drawn path, sampled every 5th step
+    (world frame, [m]), until the end effector comes within ``success_tolerance`` of the
+    attractor; then :meth:`_score` measures the path and :meth:`_judge` decides.
+
+    Subclasses implement ``_score()`` (the path's figures) and ``_judge() -> str`` (the
+    failure, ``""`` on success) and ``metrics()``.
+    """
+
+    def __init__(self, task: Any, reference: np.ndarray) -> None:
+        self.task = task
+        self.reference = reference
+        self.success = False
+        self.done = False
+        self.failure = ""
+        self.path: list[np.ndarray] = []
+        self.final_distance = math.inf
+        self._k = 0
+
+    def update(self, t: float, x: np.ndarray, v: np.ndarray, contact: bool) -> None:
+        if self._k % 5 == 0:
+            self.path.append(x)
+        self._k += 1
+        e = x - self.task.attractor
+        self.final_distance = math.sqrt(float(e @ e))
+        if self.final_distance < self.task.config.success_tolerance:
+            self.path.append(x)
+            self._score()
+            self.done = True
+            self.failure = self._judge()
+            self.success = not self.failure
+
+    def _score(self) -> None:
+        raise NotImplementedError
+
+    def _judge(self) -> str:
+        raise NotImplementedError
 
 
 class LasaPlaneTask(Task):
