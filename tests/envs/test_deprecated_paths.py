@@ -43,12 +43,6 @@ def test_names_users_import_keep_working():
 
     assert CartesianVelocityController is New and run_task is new_run and TaskEnv is NewEnv
     assert ControllerConfig().mode == "position"
-    assert envs.ALL == (
-        "lasa-arm-v1",
-        "lasa-arm-v2",
-        "polish-v1",
-        "polish-v2",
-        "reach-obstacle-v1",
-        "reach-obstacle-v2",
-    )
+    # The full list is checked in tests/envs/tasks/test_tasks.py; here only that it stays.
+    assert isinstance(envs.ALL, tuple) and "reach-obstacle-v1" in envs.ALL
     assert callable(envs.load)
