@@ -122,11 +122,8 @@ class TaskConfig:
             "teacher_late_factor",
             "stall_time",
         )
-        for name in positive:
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ConfigError(f"{name} must be a positive finite number, got {v!r}")
-        for name in (
+        self._require_positive(*positive)
+        self._require_nonnegative(
             "angle_tol",
             "speed_tol",
             "min_attractor_distance",
@@ -134,10 +131,7 @@ class TaskConfig:
             "teacher_budget",
             "teacher_noise",
             "stall_speed",
-        ):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ConfigError(f"{name} must be a non-negative finite number, got {v!r}")
+        )
         if not 0.0 < self.teacher_late_blend <= 1.0:
             raise ConfigError(
                 f"teacher_late_blend must be in (0, 1], got {self.teacher_late_blend}"
@@ -152,6 +146,28 @@ class TaskConfig:
             raise ConfigError(
                 f"control_mode must be 'position' or 'torque', got {self.control_mode!r}"
             )
+
+    # The field checks every task config shares (each raises ConfigError naming the field).
+    def _require_positive(self, *names: str) -> None:
+        """Raise ConfigError unless each named field is a positive finite number."""
+        for name in names:
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"{name} must be a positive finite number, got {v!r}")
+
+    def _require_nonnegative(self, *names: str) -> None:
+        """Raise ConfigError unless each named field is a non-negative finite number."""
+        for name in names:
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ConfigError(f"{name} must be a non-negative finite number, got {v!r}")
+
+    def _require_ranges(self, *names: str) -> None:
+        """Raise ConfigError unless each named field is a finite ``(low, high)``, low <= high."""
+        for name in names:
+            lo, hi = getattr(self, name)
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+                raise ConfigError(f"{name} must be a range (low, high) with low <= high")
 
 
 @dataclass(frozen=True)

@@ -79,7 +79,7 @@ class LasaPlaneConfig(TaskConfig):
             raise ConfigError("plane_u and plane_v must be unit vectors")
         if abs(float(u @ v)) > 1e-6:
             raise ConfigError("plane_u and plane_v must be orthogonal")
-        for name in (
+        self._require_positive(
             "size",
             "max_height",
             "demo_speed",
@@ -88,10 +88,7 @@ class LasaPlaneConfig(TaskConfig):
             "lasa_noise_var",
             "lasa_gain",
             *positive,
-        ):
-            val = getattr(self, name)
-            if not (math.isfinite(val) and val > 0):
-                raise ConfigError(f"{name} must be a positive finite number, got {val!r}")
+        )
 
     allow_drawn_shape = False
     """Whether ``shape=""`` (drawn per seed by the task) is valid (a class attribute)."""

@@ -85,16 +85,13 @@ class PolishConfig(StartBoxConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for name in (
+        self._require_positive(
             "surface_thickness",
             "tool_offset",
             "cycle_tolerance",
             "height_tolerance",
             "period_tolerance",
-        ):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ConfigError(f"{name} must be a positive finite number, got {v!r}")
+        )
         if min(self.pattern_semi_axes) <= 0 or min(self.surface_half_size) <= 0:
             raise ConfigError("pattern_semi_axes and surface_half_size must be positive")
         if self.pattern_direction not in (-1, 1):

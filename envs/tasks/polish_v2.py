@@ -138,15 +138,12 @@ class PolishV2Config(TaskConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for name in RANGES:
-            lo, hi = getattr(self, name)
-            if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
-                raise ConfigError(f"{name} must be a range (low, high) with low <= high")
+        self._require_ranges(*RANGES)
         if not (0.0 <= self.tilt_deg[0] and self.tilt_deg[1] <= 30.0):
             raise ConfigError(f"tilt_deg must lie within [0, 30] deg, got {self.tilt_deg}")
         if self.semi_major[0] <= 0 or not (0.0 < self.aspect[0] and self.aspect[1] <= 1.0):
             raise ConfigError("semi_major must be positive and aspect within (0, 1]")
-        for name in (
+        self._require_positive(
             "surface_half_size",
             "surface_thickness",
             "tool_length",
@@ -163,10 +160,7 @@ class PolishV2Config(TaskConfig):
             "eval_radius",
             "cycle_tolerance",
             "period_tolerance",
-        ):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ConfigError(f"{name} must be a positive finite number, got {v!r}")
+        )
         if not 0.0 < self.force_band < 1.0:
             raise ConfigError(f"force_band must be in (0, 1), got {self.force_band}")
         if not 0.0 < self.min_in_band <= 1.0:

@@ -68,16 +68,13 @@ class ReachObstacleConfig(StartBoxConfig):
         super().__post_init__()
         if not 0.0 < self.obstacle_fraction < 1.0:
             raise ConfigError(f"obstacle_fraction must be in (0, 1), got {self.obstacle_fraction}")
-        for name in (
+        self._require_positive(
             "success_tolerance",
             "obstacle_half_thickness",
             "obstacle_half_width",
             "obstacle_top",
             "intent_clearance",
-        ):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ConfigError(f"{name} must be a positive finite number, got {v!r}")
+        )
 
 
 _MAX_PATH_STEP = 0.002

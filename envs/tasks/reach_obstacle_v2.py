@@ -111,26 +111,20 @@ class ReachObstacleV2Config(TaskConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for name in _RANGES:
-            lo, hi = getattr(self, name)
-            if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
-                raise ConfigError(f"{name} must be a range (low, high) with low <= high")
+        self._require_ranges(*_RANGES)
         if not (0.0 < self.wall_fraction[0] and self.wall_fraction[1] < 1.0):
             raise ConfigError(f"wall_fraction must lie in (0, 1), got {self.wall_fraction}")
         if self.start_half_size[0] < 0 or self.wall_top_margin[0] <= 0:
             raise ConfigError("start_half_size must be >= 0 and wall_top_margin > 0")
         if self.wall_half_width[0] <= 0:
             raise ConfigError("wall_half_width must be positive")
-        for name in (
+        self._require_positive(
             "wall_half_thickness",
             "eval_offset",
             "target_clearance",
             "intent_clearance",
             "success_tolerance",
-        ):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ConfigError(f"{name} must be a positive finite number, got {v!r}")
+        )
         if self.max_draws < 1:
             raise ConfigError(f"max_draws must be >= 1, got {self.max_draws}")
 

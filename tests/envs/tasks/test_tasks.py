@@ -97,6 +97,27 @@ def test_override_checks_keys_types_and_values():
             override(cfg, overrides)
 
 
+@pytest.mark.parametrize(
+    ("task", "field", "value", "message"),
+    [
+        ("reach-obstacle-v1", "obstacle_top", 0.0, "obstacle_top must be a positive finite"),
+        ("reach-obstacle-v2", "target_clearance", -0.1, "target_clearance must be a positive"),
+        ("reach-obstacle-v2", "target_z", (0.3, 0.2), "target_z must be a range"),
+        ("polish-v1", "height_tolerance", float("inf"), "height_tolerance must be a positive"),
+        ("polish-v2", "tool_stiffness", 0.0, "tool_stiffness must be a positive"),
+        ("polish-v2", "tilt_deg", (float("nan"), 5.0), "tilt_deg must be a range"),
+        ("lasa-arm-v1", "demo_speed", -1.0, "demo_speed must be a positive"),
+        ("lasa-arm-v2", "lasa_gain", 0.0, "lasa_gain must be a positive"),
+        ("lasa-arm-v2", "teacher_budget", -1.0, "teacher_budget must be a non-negative"),
+    ],
+)
+def test_each_task_config_names_the_bad_field(task, field, value, message):
+    # Every task's config runs the shared field checks of TaskConfig on its own fields.
+    cls = get(task).config_class
+    with pytest.raises(ConfigError, match=message):
+        cls(**{field: value})
+
+
 def test_unreachable_target_and_start_in_obstacle_are_refused():
     with pytest.raises(ConfigError, match="unreachable"):
         envs.load("reach-obstacle-v1", config={"target": [0.95, 0.0, 0.2]})
