@@ -39,7 +39,6 @@ the shape fails on the second even where the mean is diluted by the part it draw
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -122,11 +121,7 @@ class LasaArmV2Config(LasaPlaneConfig):
                 "gap_tolerance",
             )
         )
-        if not (math.isfinite(self.train_start_noise) and self.train_start_noise >= 0):
-            raise ConfigError(
-                f"train_start_noise must be a non-negative finite number, "
-                f"got {self.train_start_noise!r}"
-            )
+        self._require_nonnegative("train_start_noise")
         if not 1 <= self.min_episodes <= self.max_episodes:
             raise ConfigError(
                 f"min_episodes must be in 1..max_episodes ({self.max_episodes}), "
