@@ -16,6 +16,7 @@ import numpy.typing as npt
 import pinocchio
 
 from envs.exceptions import ConfigError
+from envs.robot import _kernels
 from envs.robot._util import as_index
 from envs.robot.controller_config import ControllerConfig, per_joint
 
@@ -93,6 +94,20 @@ class JointActuation:
         self._dof_damping = model.dof_damping[self._vadr].copy()
         self._tmp_joint = np.empty(n)
         self._tmp_joint2 = np.empty(n)
+        self._q_ref = np.empty(n)
+        if cfg.mode == "position":  # packed for envs.robot._kernels.servo_step
+            self._servo = np.stack([self._kv_over_kp, self._kp, self._ctrl_lo, self._ctrl_hi])
+            self._servo_flags = int(cfg.velocity_feedforward) | 2 * int(cfg.bias_compensation)
+        self._act_arr = np.asarray(actuator_ids, dtype=np.int64)
+        # Views into the simulation state (valid for the data's lifetime).
+        self._ctrl = data.ctrl
+        self._qpos = data.qpos
+        self._qvel = data.qvel
+        self._qfrc_bias = data.qfrc_bias
+        self._contiguous = isinstance(self._qi, slice) and isinstance(self._vi, slice)
+        if self._contiguous:
+            self._q_view = data.qpos[self._qi]
+            self._qd_view = data.qvel[self._vi]
 
     def reset(self, q: np.ndarray) -> None:
         """Start an episode at the arm joint positions ``q`` (n,) [rad]: in position mode the
@@ -188,7 +203,7 @@ class JointActuation:
             if qdd is None:
                 return pinocchio.nonLinearEffects(self._pin, self._pin_data, q, qd)
             return pinocchio.rnea(self._pin, self._pin_data, q, qd, qdd)
-        return self.data.qfrc_bias[self._vi]
+        return self._qfrc_bias[self._vi]
 
     def step(self, q_prev: np.ndarray, qd_ref: np.ndarray, qdd_ref: np.ndarray) -> None:
         """Advance the physics by one control period, tracking the IK reference.
@@ -199,45 +214,51 @@ class JointActuation:
             qdd_ref: the reference joint acceleration, (n,) [rad/s^2] (torque mode).
         """
         model, data, cfg = self.model, self.data, self.config
-        qadr, vadr, act = self._qi, self._vi, self._ai
         sim_dt = self._sim_dt
         position = cfg.mode == "position"
+        q_ref = self._q_ref
         for i in range(self._n_substeps):
             # The reference at the start of this physics step (the state's time).
-            q_ref = q_prev + qd_ref * (i * sim_dt) if i else q_prev
-            q = data.qpos[qadr]
-            qd = data.qvel[vadr]
-            tmp = self._tmp_joint
+            if i:
+                np.multiply(qd_ref, i * sim_dt, out=q_ref)
+                q_ref += q_prev
+            else:
+                q_ref[:] = q_prev
+            if self._contiguous:
+                q, qd = self._q_view, self._qd_view
+            else:
+                q, qd = self._qpos[self._qi], self._qvel[self._vi]
             if position:
                 # ctrl = q_ref + (kv qd_ref + b) / kp  =>  actuator force
                 # kp (q_ref - q) + kv (qd_ref - qd) + b.
-                target = self._tmp_joint2
-                target[:] = q_ref
-                if cfg.velocity_feedforward:
-                    np.multiply(self._kv_over_kp, qd_ref, out=tmp)
-                    target += tmp
-                if cfg.bias_compensation:
-                    np.divide(self._bias(q, qd, None), self._kp, out=tmp)
-                    target += tmp
-                np.maximum(target, self._ctrl_lo, out=target)
-                np.minimum(target, self._ctrl_hi, out=target)
-                data.ctrl[act] = target
+                bias = self._bias(q, qd, None) if cfg.bias_compensation else self._tmp_joint
+                _kernels.servo_step(
+                    q_ref, qd_ref, bias, self._servo, self._servo_flags, self._ctrl, self._act_arr
+                )
             else:
                 # Computed-torque impedance: tau = M(q) a + h(q, qd) + damping qd with
                 # a = qdd_ref + kp (q_ref - q) + kd (qd_ref - qd): one rnea call.
                 a = self._tmp_joint2
-                np.subtract(q_ref, q, out=a)
-                a *= self._torque_kp
-                np.subtract(qd_ref, qd, out=tmp)
-                tmp *= self._torque_kd
-                a += tmp
-                if cfg.acceleration_feedforward:
-                    a += qdd_ref
+                _kernels.torque_acceleration(
+                    q_ref,
+                    q,
+                    qd_ref,
+                    qd,
+                    self._torque_kp,
+                    self._torque_kd,
+                    qdd_ref,
+                    cfg.acceleration_feedforward,
+                    a,
+                )
                 tau = self._bias(q, qd, a)
-                np.multiply(self._dof_damping, qd, out=tmp)
-                tau += tmp
-                tau /= self._gear
-                np.maximum(tau, self._ctrl_lo, out=tau)
-                np.minimum(tau, self._ctrl_hi, out=tau)
-                data.ctrl[act] = tau
+                _kernels.torque_command(
+                    tau,
+                    self._dof_damping,
+                    qd,
+                    self._gear,
+                    self._ctrl_lo,
+                    self._ctrl_hi,
+                    self._ctrl,
+                    self._act_arr,
+                )
             mujoco.mj_step(model, data)

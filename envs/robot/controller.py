@@ -55,6 +55,7 @@ steps 1 to 3 live in :mod:`envs.robot.reference`. Example:
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -65,7 +66,7 @@ import numpy as np
 import numpy.typing as npt
 
 from envs.exceptions import ConfigError, InvalidCommandError
-from envs.robot._util import norm3
+from envs.robot import _kernels
 from envs.robot.actuation import JointActuation
 from envs.robot.binding import bind_arm, geom_ids, resolve_home, scene_arguments
 from envs.robot.controller_config import MODES, ControllerConfig, ControlStatus
@@ -215,8 +216,16 @@ class CartesianVelocityController:
         self._joints = JointReference(n)
         self._target = None
         self._zero3 = np.zeros(3)
-        self._tmp_vec = np.empty(3)
         self._reset_done = False
+        # Hot-path views into the simulation state and the IK configuration.
+        cdata = self.ik.conf.data
+        self._c_qpos = cdata.qpos
+        self._c_site_xpos = cdata.site_xpos[self._site_id]
+        self._c_site_xmat = cdata.site_xmat[self._site_id]
+        self._site_xpos = data.site_xpos[self._site_id]
+        self._site_xmat = data.site_xmat[self._site_id]
+        self._make_constraint = model.neq > 0
+        self._out = np.empty(3)
 
     @classmethod
     def from_scene(
@@ -343,57 +352,82 @@ class CartesianVelocityController:
             InvalidCommandError: A command is not a finite array of shape (3,).
             RuntimeError: :meth:`reset` was not called first.
         """
-        v = _check_vector(linear_velocity, "linear_velocity")
+        v = linear_velocity
+        if not (
+            type(v) is np.ndarray
+            and v.dtype == np.float64
+            and v.shape == (3,)
+            and math.isfinite(v[0])
+            and math.isfinite(v[1])
+            and math.isfinite(v[2])
+        ):
+            v = _check_vector(linear_velocity, "linear_velocity")
         w = None
         if angular_velocity is not None:
             w = _check_vector(angular_velocity, "angular_velocity")
         if not self._reset_done:
             raise RuntimeError("call reset() before step()")
         cfg, dt = self.config, self._dt
-        sid = self._site_id
         pose, joints = self._pose, self._joints
+        model, data = self.model, self.data
+        target = self._target
+        out = self._out
 
         # 1. Integrate the desired pose and bound its lead over the actual pose.
-        lead_clamped = pose.advance(v, w, dt)
+        if w is None:
+            flags = _kernels.pose_step(v, dt, pose.buf, cfg.max_lead, pose.cos_half_lead, target)
+            lead_clamped = bool(flags & 1)
+            if flags & 2:
+                pose.clamp_orientation()
+                target[:4] = pose.quat_ref
+                lead_clamped = True
+        else:
+            lead_clamped = pose.advance(v, w, dt)
+            target[:4] = pose.quat_ref
+            target[4:] = pose.p_ref
 
         # 2. Differential IK on the reference configuration.
-        target = self._target
-        target[:4] = pose.quat_ref
-        target[4:] = pose.p_ref
+        ik = self.ik
         t0 = time.perf_counter()
-        dq, solver_failed, limit_active = self.ik.solve()
+        dq, solver_failed, limit_active = ik.solve()
         ik_time = time.perf_counter() - t0
-        conf = self.ik.conf
-        joints.advance(conf, dq, self._qi, self._vi, dt)
-        vec = self._tmp_vec
-        ik_residual = norm3(np.subtract(conf.data.site_xpos[sid], pose.p_ref, out=vec))
-        ik_angle = pose.angle_to(conf.data.site_xmat[sid])
+        cdata = ik.conf.data
+        qpos = self._c_qpos
+        joints.q_prev[:] = qpos[self._qi]
+        mujoco.mj_integratePos(model, qpos, dq, 1.0)
+        mujoco.mj_kinematics(model, cdata)
+        mujoco.mj_comPos(model, cdata)
+        if self._make_constraint:
+            mujoco.mj_makeConstraint(model, cdata)
+        _kernels.joint_step(
+            dq[self._vi], joints.buf, dt, self._c_site_xpos, self._c_site_xmat, pose.buf, out
+        )
+        ik_residual = float(out[0])
+        ik_angle = float(out[1])
 
         # 3. Joint command and physics.
-        pose.hold_actual()
         self._actuation.step(joints.q_prev, joints.qd, joints.qdd)
 
         # 4. Measure.
-        pose.read_actual(self.model, self.data, sid)
-        achieved_v, achieved_w = pose.achieved_velocity(dt)
-        orientation_error = pose.angle_to(self.data.site_xmat[sid])
+        mujoco.mj_kinematics(model, data)
+        achieved = np.empty((2, 3))
+        _kernels.measure_step(self._site_xpos, self._site_xmat, v, dt, pose.buf, achieved, out)
+        achieved_v, achieved_w = achieved[0], achieved[1]
         saturated = (
             lead_clamped
             or solver_failed
             or ik_residual > cfg.saturation_position_tolerance
             or ik_angle > cfg.saturation_angle_tolerance
         )
-        velocity_error = norm3(np.subtract(achieved_v, v, out=vec))
-        position_error = norm3(np.subtract(pose.p_ref, pose.p_act, out=vec))
         return ControlStatus(
-            float(self.data.time),
+            float(data.time),
             v.copy(),
             achieved_v,
             self._zero3.copy() if w is None else w.copy(),
             achieved_w,
-            velocity_error,
-            position_error,
-            orientation_error,
+            float(out[0]),
+            float(out[1]),
+            float(out[2]),
             saturated,
             lead_clamped,
             ik_residual,

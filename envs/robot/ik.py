@@ -21,6 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from envs.exceptions import ConfigError
+from envs.robot import _kernels
 from envs.robot._util import as_index
 from envs.robot.controller_config import ControllerConfig, per_joint
 from envs.robot.obstacle_limit import ObstacleAvoidanceLimit
@@ -152,9 +153,61 @@ class DifferentialIK:
         self._near_offset = np.array([[1e-9], [-1e-9]])
         self._bounds_near = np.zeros((2, n))
         self._perr = np.empty(n)
+        # The compiled box backend works on the arm dofs only (the other dofs stay put).
+        self._n = n
+        self._vi_arr = np.asarray(vadr, dtype=np.int64)
+        self._site_id = int(model.site(site_name).id)
+        self._cost = np.asarray(self.frame_task.cost, dtype=float).copy()
+        self._jac = np.zeros((6, nv))
+        self._jacp = self._jac[:3]
+        self._jacr = self._jac[3:]
+        self._qp_buf = np.zeros((2 * n + 4, n))
+        self._Ha = self._qp_buf[:n]
+        self._ca = self._qp_buf[n]
+        self._lo_a = self._qp_buf[n + 1]
+        self._hi_a = self._qp_buf[n + 2]
+        self._xa = self._qp_buf[n + 3]
+        self._no_rows_a = np.zeros((0, n))
+        self._sense_a = np.zeros(n, dtype=c_int)
+        self._posture_diag_a = np.full(n, cfg.posture_cost**2 + self._damping)
+        # Packed parameters of the compiled QP (envs.robot._kernels.ik_step).
+        self._fpar = np.concatenate(
+            [
+                [
+                    self.frame_task.gain,
+                    self.frame_task.lm_damping,
+                    self._posture_c_scale,
+                    self.config_limit.gain,
+                ],
+                self._cost,
+            ]
+        )
+        self._arm_par = np.stack(
+            [
+                self._posture_target_arm,
+                self._posture_diag_a,
+                self._vmax_dt,
+                self.q_lower,
+                self.q_upper,
+            ]
+        )
+        # Views into the IK configuration's data (valid for its lifetime).
+        cdata = self.conf.data
+        self._c_qpos = cdata.qpos
+        self._c_site_xpos = cdata.site_xpos[self._site_id]
+        self._c_site_xmat = cdata.site_xmat[self._site_id]
+        self._q_arm = cdata.qpos[self._qi]  # a view when the addresses are contiguous
+        self._q_arm_is_view = isinstance(self._qi, slice)
+        self._unconstrained = 0  # steps solved in closed form (for benchmarks)
+        self._near: bool | None = False
+        self._qp = 0  # steps handed to DAQP
 
     def solve(self) -> tuple[np.ndarray, bool, bool]:
-        """Return (dq over one control period, solver failed, limit active)."""
+        """Return (dq over one control period, solver failed, limit active).
+
+        ``dq`` has shape (nv,) [rad] (zero on the dofs that are not the arm's) and is a
+        buffer the next call overwrites.
+        """
         cfg, conf, dt = self.config, self.conf, self._dt
         try:
             if cfg.ik_backend == "mink":
@@ -170,17 +223,24 @@ class DifferentialIK:
                 np.multiply(v, dt, out=dq)
                 dq[self._frozen] = 0.0
                 self._box_bounds(conf.data.qpos[self._qi])
+                arm = dq[self._vi]
+                near = self._bounds_near  # (lower + 1e-9, upper - 1e-9)
+                if not np.isfinite(dq).all():
+                    dq = None
+                else:
+                    active = bool((arm <= near[0]).any() or (arm >= near[1]).any())
             else:
                 dq = self._solve_box()
+                if dq is not None:
+                    active = self._near
+                    if active is None:
+                        active = bool(_kernels.near_bounds(self._xa, self._lo_a, self._hi_a))
         except (mink.MinkError, ValueError, np.linalg.LinAlgError):
             dq = None
-        if dq is None or not np.isfinite(dq).all():
+        if dq is None:
             self._dq[:] = 0.0
             return self._dq, True, False
-        arm = dq[self._vi]
-        near = self._bounds_near  # (lower + 1e-9, upper - 1e-9), from _box_bounds
-        limit_active = bool((arm <= near[0]).any() or (arm >= near[1]).any())
-        return dq, False, limit_active
+        return dq, False, active
 
     def _box_bounds(self, q: np.ndarray) -> None:
         """Joint position (ConfigurationLimit) and velocity (VelocityLimit) bounds on dq."""
@@ -199,41 +259,53 @@ class DifferentialIK:
             self._hi[self._vi] = self._hi_arm
 
     def _solve_box(self) -> np.ndarray | None:
-        """The mink QP, solved by DAQP with the joint limits as simple bounds."""
+        """The mink QP on the arm dofs: closed form when no inequality binds, else DAQP."""
         conf = self.conf
-        nv = self._nv
-        # FrameTask: mink computes its weighted error and Jacobian.
-        W, e, mu = self.frame_task.compute_qp_residual(conf)
-        H = W.T @ W
-        c = e @ W
-        np.negative(c, out=c)
-        # PostureTask: Jacobian identity, error q - q_home (hinge and slide joints), so
-        # H += cost^2 I and c += cost^2 * gain * (q - q_home) on the arm dofs.
-        q = conf.data.qpos[self._qi]
-        perr = np.subtract(q, self._posture_target_arm, out=self._perr)
-        perr *= self._posture_c_scale
-        c[self._vi] += perr
-        H += self._posture_hessian
-        if mu:
-            H += np.multiply(self._eye, mu, out=self._mu_eye)
-        self._box_bounds(q)
-        rows, upper, lower, sense = self._no_rows, self._hi, self._lo, self._sense
+        model, data = conf.model, conf.data
+        mujoco.mj_jacSite(model, data, self._jacp, self._jacr, self._site_id)
+        q = self._q_arm if self._q_arm_is_view else self._c_qpos[self._qi]
+        H, c, lo, hi, x = self._Ha, self._ca, self._lo_a, self._hi_a, self._xa
+        state = _kernels.ik_step(
+            self._c_site_xpos,
+            self._c_site_xmat,
+            self._jac,
+            self.frame_task.transform_target_to_world.wxyz_xyz,
+            q,
+            self._vi_arr,
+            self._fpar,
+            self._arm_par,
+            self._qp_buf,
+        )
+        self._near = state == 4
+        if state == 4:
+            state = 0
+        rows = None
         limit = self.collision_limit
         if limit is not None:
-            survivors = limit._broadphase_survivors(conf.data)
+            survivors = limit._broadphase_survivors(data)
             if survivors.size:
                 G, h = limit.active_rows(conf, self._dt, survivors)
+                if h.shape[0]:
+                    rows = (np.ascontiguousarray(G[:, self._vi]), h)
+                    if state == 0 and bool(np.any(rows[0] @ x > h)):
+                        state = 1
+        if state != 0:
+            self._near = None  # computed from the QP's solution
+            self._qp += 1
+            if rows is None:
+                A, upper, lower, sense = self._no_rows_a, hi, lo, self._sense_a
+            else:
+                A, h = rows
                 m = h.shape[0]
-                if m:
-                    rows = G
-                    upper = np.concatenate([self._hi, h])
-                    lower = np.concatenate([self._lo, np.full(m, -_NO_BOUND)])
-                    sense = np.zeros(nv + m, dtype=c_int)
-        x, _, exitflag, _ = daqp.solve(H, c, rows, upper, lower, sense)
-        if exitflag <= 0:
-            return None
+                upper = np.concatenate([hi, h])
+                lower = np.concatenate([lo, np.full(m, -_NO_BOUND)])
+                sense = np.zeros(self._n + m, dtype=c_int)
+            sol, _, exitflag, _ = daqp.solve(H, c, A, upper, lower, sense)
+            if exitflag <= 0 or not np.isfinite(sol).all():
+                return None
+            x[:] = sol
+        else:
+            self._unconstrained += 1
         dq = self._dq
-        dq[:] = x
-        if self._any_frozen:
-            dq[self._frozen] = 0.0
+        dq[self._vi] = x
         return dq

@@ -14,7 +14,7 @@ from mink.limits.collision_avoidance_limit import (
 )
 
 from envs.exceptions import ConfigError
-from envs.robot._util import as_index
+from envs.robot import _kernels
 from envs.robot.controller_config import ControllerConfig
 
 __all__ = ["ObstacleAvoidanceLimit", "obstacle_limit"]
@@ -77,19 +77,21 @@ class ObstacleAvoidanceLimit(mink.CollisionAvoidanceLimit):
         # Skipping the broadphase: the (obstacle, arm geom) margins of the last full
         # broadphase and the geom positions it saw (see _broadphase_survivors).
         self._reach_dist = model.geom_rbound[self._arm_u] + self.collision_detection_distance
-        self._invalid_inf = np.where(self._grid_valid, 0.0, np.inf)
         self._watched = np.concatenate([self._arm_u, self._obs_u])
         self._seen_data: mujoco.MjData | None = None
         self._seen_xpos = np.empty((self._watched.size, 3))
         self._seen_xmat = np.empty((self._obs_u.size, 9))
-        self._obs_index = as_index(self._obs_u)
         self._slack = -np.inf
         self._empty = np.zeros(0, dtype=int)
+        self._aabb_c = np.ascontiguousarray(self._aabb_center[:, 0, :])
+        self._aabb_h = np.ascontiguousarray(self._aabb_half[:, 0, :])
+        self._found = np.empty(max(int(grid.size), 1), dtype=np.int64)
 
     def _broadphase_survivors(self, data: mujoco.MjData) -> np.ndarray:
         if self._arm_u.size == 0:
             return self._always
         xpos = data.geom_xpos
+        xmat = data.geom_xmat
         if self._always.size == 0 and data is self._seen_data:
             # Certainly no survivor: after the last full broadphase every arm sphere
             # was at least ``slack`` beyond the detection distance of every obstacle
@@ -97,41 +99,35 @@ class ObstacleAvoidanceLimit(mink.CollisionAvoidanceLimit):
             # ``moved`` (obstacles not rotated). The sphere-box distance is
             # 1-Lipschitz in either position, so every pair is still farther than
             # slack - 2 * moved > 0 (1e-9 m kept for rounding).
-            diff = xpos[self._watched]
-            diff -= self._seen_xpos
-            flat = diff.ravel()
-            moved = float(flat @ flat)  # >= the largest squared displacement
-            if (
-                2.0 * math.sqrt(moved) < self._slack - 1e-9
-                and (data.geom_xmat[self._obs_index] == self._seen_xmat).all()
-            ):
+            if _kernels.unmoved(
+                xpos, xmat, self._watched, self._seen_xpos, self._obs_u, self._seen_xmat,
+                self._slack,
+            ):  # fmt: skip
                 return self._empty
-        rot = data.geom_xmat[self._obs_u].reshape(-1, 3, 3)
-        offset = xpos[self._arm_u][None, :, :] - xpos[self._obs_u][:, None, :]
-        local = np.matmul(offset, rot)  # (obstacle, arm, 3): R^T (c_arm - c_obs)
-        local -= self._aabb_center
-        np.abs(local, out=local)
-        local -= self._aabb_half
-        np.maximum(local, 0.0, out=local)
-        local *= local
-        dist_sq = local.sum(axis=2)
-        near = dist_sq <= self._reach
-        near &= self._grid_valid
-        found = self._grid[near]
+        count, slack = _kernels.sphere_box_broadphase(
+            xpos,
+            xmat,
+            self._arm_u,
+            self._obs_u,
+            self._aabb_c,
+            self._aabb_h,
+            self._reach,
+            self._reach_dist,
+            self._grid,
+            self._found,
+        )
+        found = self._found[:count]
         # Remember the margins for the next call (only worth it when none survived).
-        if found.size == 0 and self._always.size == 0:
-            margin = np.sqrt(dist_sq)
-            margin -= self._reach_dist
-            margin += self._invalid_inf
-            self._slack = float(margin.min())
+        if count == 0 and self._always.size == 0:
+            self._slack = slack
             self._seen_xpos[:] = xpos[self._watched]
-            self._seen_xmat[:] = data.geom_xmat[self._obs_u]
+            self._seen_xmat[:] = xmat[self._obs_u]
             self._seen_data = data
         else:
             self._seen_data = None
         if self._always.size:
             return np.concatenate([self._always, found])
-        return found
+        return found.copy()
 
     def active_rows(
         self, configuration: mink.Configuration, dt: float, survivors: np.ndarray

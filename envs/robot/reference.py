@@ -39,6 +39,8 @@ class PoseReference:
             every step).
 
     Attributes:
+        buf: The buffer the attributes below are views of, shape (25,) (layout
+            :data:`envs.robot._kernels.POSE_SIZE`).
         p_ref: Desired position (integrated, lead-bounded), shape (3,), [m].
         quat_ref: Desired orientation, unit quaternion (w, x, y, z).
         p_cmd: Start position plus the integral of every command since
@@ -49,14 +51,18 @@ class PoseReference:
 
     def __init__(self, config: ControllerConfig) -> None:
         self.config = config
-        self._cos_half_lead = math.cos(0.5 * config.max_lead_angle)
-        self.p_ref = np.zeros(3)
-        self.quat_ref = np.array([1.0, 0.0, 0.0, 0.0])
-        self.p_cmd = np.zeros(3)
-        self.p_act = np.zeros(3)
-        self.quat_act = np.array([1.0, 0.0, 0.0, 0.0])
-        self._p_prev = np.zeros(3)
-        self._quat_prev = np.zeros(4)
+        self.cos_half_lead = math.cos(0.5 * config.max_lead_angle)
+        # One buffer, its parts views (the compiled step kernels take the buffer).
+        self.buf = buf = np.zeros(25)
+        self.p_cmd = buf[0:3]
+        self.p_ref = buf[3:6]
+        self.p_act = buf[6:9]
+        self.quat_ref = buf[9:13]
+        self.quat_act = buf[13:17]
+        self.p_prev = buf[17:20]
+        self.quat_prev = buf[21:25]
+        self.quat_ref[0] = 1.0
+        self.quat_act[0] = 1.0
         self._tmp_quat = np.empty(4)
         self._tmp_quat2 = np.empty(4)
         self._tmp_quat3 = np.empty(4)
@@ -72,8 +78,8 @@ class PoseReference:
 
     def hold_actual(self) -> None:
         """Remember the actual pose (before the physics runs), for :meth:`achieved_velocity`."""
-        self._p_prev[:] = self.p_act
-        self._quat_prev[:] = self.quat_act
+        self.p_prev[:] = self.p_act
+        self.quat_prev[:] = self.quat_act
 
     def achieved_velocity(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Mean velocity from the pose held by :meth:`hold_actual` to the actual one.
@@ -85,10 +91,10 @@ class PoseReference:
             Linear velocity, shape (3,), [m/s], and angular velocity (world frame),
             shape (3,), [rad/s] (new arrays).
         """
-        achieved_v = self.p_act - self._p_prev
+        achieved_v = self.p_act - self.p_prev
         achieved_v /= dt
         achieved_w = np.empty(3)
-        self.rotation_vector(self.quat_act, self._quat_prev, achieved_w)
+        self.rotation_vector(self.quat_act, self.quat_prev, achieved_w)
         achieved_w /= dt
         return achieved_v, achieved_w
 
@@ -153,15 +159,19 @@ class PoseReference:
             np.add(self.p_act, d, out=self.p_ref)
             clamped = True
         dot = abs(float(self.quat_ref @ self.quat_act))
-        if dot < self._cos_half_lead:  # angle > max_lead_angle
-            r = self._tmp_vec
-            angle = self.rotation_vector(self.quat_ref, self.quat_act, r)
-            dquat = self._tmp_quat
-            mujoco.mju_axisAngle2Quat(dquat, r / angle, cfg.max_lead_angle)
-            mujoco.mju_mulQuat(self.quat_ref, dquat, self.quat_act)
-            mujoco.mju_normalize4(self.quat_ref)
+        if dot < self.cos_half_lead:  # angle > max_lead_angle
+            self.clamp_orientation()
             clamped = True
         return clamped
+
+    def clamp_orientation(self) -> None:
+        """Pull the desired orientation back to ``max_lead_angle`` from the actual one."""
+        r = self._tmp_vec
+        angle = self.rotation_vector(self.quat_ref, self.quat_act, r)
+        dquat = self._tmp_quat
+        mujoco.mju_axisAngle2Quat(dquat, r / angle, self.config.max_lead_angle)
+        mujoco.mju_mulQuat(self.quat_ref, dquat, self.quat_act)
+        mujoco.mju_normalize4(self.quat_ref)
 
 
 class JointReference:
@@ -171,6 +181,8 @@ class JointReference:
         n: Number of arm joints.
 
     Attributes:
+        buf: The rows (q_prev, qd, qdd), shape (3, n), of which the attributes below
+            are views.
         q_prev: The arm joints of the IK configuration before the step, shape (n,), [rad].
         qd: Reference joint velocity of the step, shape (n,), [rad/s].
         qdd: Reference joint acceleration (change of ``qd`` over the step), shape
@@ -178,9 +190,10 @@ class JointReference:
     """
 
     def __init__(self, n: int) -> None:
-        self.q_prev = np.zeros(n)
-        self.qd = np.zeros(n)
-        self.qdd = np.zeros(n)
+        self.buf = np.zeros((3, n))  # the rows are q_prev, qd, qdd (views)
+        self.q_prev = self.buf[0]
+        self.qd = self.buf[1]
+        self.qdd = self.buf[2]
         self._tmp = np.empty(n)
 
     def reset(self, q: np.ndarray) -> None:

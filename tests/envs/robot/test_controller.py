@@ -218,7 +218,8 @@ def test_obstacle_broadphase_keeps_every_constraint():
     assert found > 0  # some configurations do come close to the table
 
 
-def test_solver_failure_holds_the_reference_and_is_reported(monkeypatch):
+@pytest.mark.parametrize("failure", ["qp", "hessian"])
+def test_solver_failure_holds_the_reference_and_is_reported(monkeypatch, failure):
     _, _, ctrl, _ = make("kuka", "position")
     ctrl.step(np.array([0.05, 0.0, 0.0]))
     q_before = ctrl.q_ref
@@ -226,7 +227,18 @@ def test_solver_failure_holds_the_reference_and_is_reported(monkeypatch):
     def failing_solve(*args, **kwargs):
         return np.full(7, np.nan), np.nan, -1, {}
 
-    monkeypatch.setattr(ik_module.daqp, "solve", failing_solve)
+    real_step = ik_module._kernels.ik_step
+
+    def box_active(*args):  # the closed form leaves the box: the QP must be solved
+        real_step(*args)
+        return 1
+
+    if failure == "qp":  # DAQP fails on the box QP
+        monkeypatch.setattr(ik_module._kernels, "ik_step", box_active)
+        monkeypatch.setattr(ik_module.daqp, "solve", failing_solve)
+    else:  # a Hessian that is not positive definite: no closed form, and DAQP fails too
+        ctrl.ik._arm_par[1] = -1e6
+        monkeypatch.setattr(ik_module.daqp, "solve", failing_solve)
     status = ctrl.step(np.array([0.05, 0.0, 0.0]))
     assert status.solver_failed
     assert status.saturated
