@@ -17,7 +17,7 @@ from envs.exceptions import ConfigError
 from envs.robot import _kernels
 from envs.robot.controller_config import ControllerConfig
 
-__all__ = ["ObstacleAvoidanceLimit", "obstacle_limit"]
+__all__ = ["ClearanceQuery", "ObstacleAvoidanceLimit", "obstacle_limit"]
 
 
 class ObstacleAvoidanceLimit(mink.CollisionAvoidanceLimit):
@@ -215,3 +215,64 @@ def obstacle_limit(
         minimum_distance_from_collisions=config.collision_min_distance,
         collision_detection_distance=config.collision_detection_distance,
     )
+
+
+class ClearanceQuery:
+    """The distance between the arm and the obstacles, capped: ``min(cap, min_pairs d)``.
+
+    ``d`` is MuJoCo's ``mj_geomDistance`` of an (arm geom, obstacle geom) pair; it is
+    asked only for pairs whose arm-geom bounding sphere comes within ``cap`` of the
+    obstacle's bounding box (:func:`envs.robot._kernels.sphere_box_broadphase`, a lower
+    bound of the true distance), so the result is the one of querying every pair.
+    Planes and height fields are always queried.
+
+    Args:
+        model: the MuJoCo model.
+        arm: the arm's geom ids.
+        obstacles: the obstacle geom ids.
+        cap: the largest distance reported [m].
+    """
+
+    def __init__(
+        self, model: mujoco.MjModel, arm: Sequence[int], obstacles: Sequence[int], cap: float
+    ) -> None:
+        self.model = model
+        self.cap = float(cap)
+        arm_ids = np.asarray(arm, dtype=np.int64)
+        obs_ids = np.asarray(obstacles, dtype=np.int64)
+        unbounded = np.isin(
+            model.geom_type[obs_ids],
+            [int(mujoco.mjtGeom.mjGEOM_PLANE), int(mujoco.mjtGeom.mjGEOM_HFIELD)],
+        )
+        # Pairs in the order (arm geom, obstacle), the arguments of mj_geomDistance.
+        self._always = [(int(a), int(o)) for o in obs_ids[unbounded] for a in arm_ids]
+        bounded = obs_ids[~unbounded]
+        self._pairs = [(int(a), int(o)) for o in bounded for a in arm_ids]
+        self._obs = bounded
+        self._arm = arm_ids
+        self._grid = np.arange(len(self._pairs), dtype=np.int64).reshape(bounded.size, arm_ids.size)
+        self._aabb_c = np.ascontiguousarray(model.geom_aabb[bounded, :3])
+        self._aabb_h = np.ascontiguousarray(model.geom_aabb[bounded, 3:])
+        self._reach = model.geom_rbound[arm_ids] + self.cap
+        self._reach_sq = self._reach**2
+        self._found = np.empty(max(len(self._pairs), 1), dtype=np.int64)
+        self.empty = not self._pairs and not self._always
+
+    def __call__(self, data: mujoco.MjData) -> float:
+        """The capped clearance [m] in the state of ``data`` (kinematics up to date)."""
+        if self.empty:
+            return math.inf
+        model, cap = self.model, self.cap
+        best = cap
+        if self._pairs:
+            count, _ = _kernels.sphere_box_broadphase(
+                data.geom_xpos, data.geom_xmat, self._arm, self._obs, self._aabb_c,
+                self._aabb_h, self._reach_sq, self._reach, self._grid, self._found,
+            )  # fmt: skip
+            pairs = self._pairs
+            for k in range(count):
+                a, o = pairs[self._found[k]]
+                best = min(best, mujoco.mj_geomDistance(model, data, a, o, cap, None))
+        for a, o in self._always:
+            best = min(best, mujoco.mj_geomDistance(model, data, a, o, cap, None))
+        return best

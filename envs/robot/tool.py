@@ -185,19 +185,21 @@ class ContactForce:
         normal = 0.0
         count = 0
         pair = {self.tool, self.surface}
-        for i in range(d.ncon):
-            con = d.contact[i]
-            if {int(con.geom1), int(con.geom2)} != pair:
+        ncon = d.ncon
+        contacts = d.contact if ncon else None
+        geoms = contacts.geom[:ncon].tolist() if ncon else []
+        for i, (g1, g2) in enumerate(geoms):
+            if {g1, g2} != pair:
                 continue
             mujoco.mj_contactForce(m, d, i, self._f)
-            frame = con.frame.reshape(3, 3)  # rows: normal (geom1 -> geom2), tangents
+            frame = contacts.frame[i].reshape(3, 3)  # rows: normal (geom1 -> geom2), tangents
             world = frame.T @ self._f[:3]  # force of geom1 on geom2
-            if int(con.geom2) != self.tool:
+            if g2 != self.tool:
                 world = -world
             total += world
             fn = float(self._f[0])
             normal += fn
-            point += fn * con.pos
+            point += fn * contacts.pos[i]
             count += 1
         where = point / normal if normal > 0 else np.full(3, np.nan)
         return ForceReading(normal, total, where, count)

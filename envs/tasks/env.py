@@ -22,6 +22,7 @@ from dm_env import specs
 
 from envs.exceptions import EnvsError, InvalidCommandError
 from envs.robot.controller import CartesianVelocityController, ControllerConfig
+from envs.robot.obstacle_limit import ClearanceQuery
 from envs.robot.scene import build_scene, compile_scene
 from envs.tasks.base import MAX_ACTION, Intent, StepInfo, Task, TaskConfig, Tracker
 
@@ -172,6 +173,9 @@ class TaskEnv(dm_env.Environment):
         self._is_arm[self._arm_ids] = True
         self._is_obs = np.zeros(m.ngeom, dtype=bool)
         self._is_obs[self._obs_ids] = True
+        self._is_arm_list = self._is_arm.tolist()
+        self._is_obs_list = self._is_obs.tolist()
+        self._clearance_query = ClearanceQuery(m, self._arm_ids, self._obs_ids, cap=0.05)
         self._qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in names.joints])
         self._dt = self.controller.config.control_dt
         self.teacher: Teacher | None = None
@@ -244,13 +248,18 @@ class TaskEnv(dm_env.Environment):
         """Advance one control period (2 ms) with the end-effector velocity ``action``."""
         if self._done:
             return self.reset()
-        try:
-            v = np.asarray(action, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InvalidCommandError(f"action must be 3 numbers, got {action!r}") from exc
-        if v.shape != (3,) or not np.isfinite(v).all():
+        v = action
+        if not (type(v) is np.ndarray and v.dtype == np.float64 and v.shape == (3,)):
+            try:
+                v = np.asarray(action, dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise InvalidCommandError(f"action must be 3 numbers, got {action!r}") from exc
+            if v.shape != (3,):
+                raise InvalidCommandError(f"action must be finite of shape (3,), got {v!r}")
+        v0, v1, v2 = float(v[0]), float(v[1]), float(v[2])
+        if not (math.isfinite(v0) and math.isfinite(v1) and math.isfinite(v2)):
             raise InvalidCommandError(f"action must be finite of shape (3,), got {v!r}")
-        if np.abs(v).max() > MAX_ACTION:
+        if max(abs(v0), abs(v1), abs(v2)) > MAX_ACTION:
             raise InvalidCommandError(
                 f"action components must be within +-{MAX_ACTION} m/s, got {v.tolist()}"
             )
@@ -346,21 +355,18 @@ class TaskEnv(dm_env.Environment):
         )
 
     def _clearance(self) -> float:
-        if self._obs_ids.size == 0:
-            return math.inf
-        m, d = self.model, self.data
-        best = 0.05
-        for a in self._arm_ids:
-            for o in self._obs_ids:
-                dist = mujoco.mj_geomDistance(m, d, int(a), int(o), 0.05, None)
-                best = min(best, dist)
-        return best
+        """The arm's distance to the obstacles [m], capped at 5 cm (inf without any)."""
+        return self._clearance_query(self.data)
 
     def _contact(self) -> bool:
         n = self.data.ncon
         if n == 0 or self._obs_ids.size == 0:
             return False
-        return arm_obstacle_contact(self.data.contact.geom[:n], self._is_arm, self._is_obs)
+        is_arm, is_obs = self._is_arm_list, self._is_obs_list
+        for a, b in self.data.contact.geom[:n].tolist():
+            if (is_arm[a] and is_obs[b]) or (is_obs[a] and is_arm[b]):
+                return True
+        return False
 
     def _drive_to(self, target: np.ndarray, *, final: bool) -> None:
         """Move the end effector to ``target`` with a proportional law (unrecorded)."""

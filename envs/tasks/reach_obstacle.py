@@ -109,7 +109,8 @@ class ReachTracker:
 
     def update(self, t: float, x: np.ndarray, v: np.ndarray, contact: bool) -> None:
         if self._last is not None:
-            self.path_length += float(np.linalg.norm(x - self._last))
+            d = x - self._last
+            self.path_length += math.sqrt(float(d @ d))  # np.linalg.norm's own formula
         self._last = x
         e = x - self.target
         self.final_distance = math.sqrt(float(e @ e))

@@ -217,3 +217,30 @@ def test_broadphase_is_a_lower_bound_of_the_true_distance(wam_ik):
             if count == 0:
                 assert dist - limit.collision_detection_distance >= slack - 1e-12
     assert culled > 0
+
+
+def test_clearance_query_equals_every_pair_queried(wam_ik):
+    """The broadphase-filtered clearance is exactly the minimum over every pair."""
+    from envs.robot.obstacle_limit import ClearanceQuery
+
+    model, ctrl = wam_ik
+    limit = ctrl.ik.collision_limit
+    arm = sorted(set(limit._arm_u.tolist()))
+    obstacles = sorted(set(limit._obs_u.tolist()))
+    query = ClearanceQuery(model, arm, obstacles, cap=0.05)
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(11)
+    below_cap = 0
+    for _ in range(80):
+        data.qpos[:7] = np.clip(
+            ctrl.home_q + rng.normal(0.0, 0.8, 7), ctrl.joint_lower, ctrl.joint_upper
+        )
+        mujoco.mj_kinematics(model, data)
+        brute = 0.05
+        for a in arm:
+            for o in obstacles:
+                brute = min(brute, mujoco.mj_geomDistance(model, data, a, o, 0.05, None))
+        assert query(data) == brute
+        below_cap += brute < 0.05
+    assert below_cap > 0  # some configurations come within the cap
+    assert ClearanceQuery(model, arm, [], cap=0.05)(data) == np.inf
