@@ -9,6 +9,12 @@ episode success, duration, interventions, points, tracking errors and task metri
 the run's aggregate metrics. Floats compare exactly (the JSON round trip is exact).
 
 polish-v1 (about 20 s) runs with ``-m slow``; the other three run by default.
+
+Re-derived when the control step moved into compiled kernels (``envs/robot/_kernels.py``:
+the IK's QP assembled in one pass and solved in closed form when no bound binds, instead
+of numpy's BLAS sums and DAQP): against the references before, every count, flag, step
+and failure of the four runs is the same and the floats differ by at most 1.2e-11
+relative (tracking errors 5e-12 to 1.2e-11, distances and path lengths about 1e-14).
 """
 
 from __future__ import annotations
