@@ -24,3 +24,8 @@ class UnknownNameError(EnvsError, KeyError):
 
 class InvalidCommandError(EnvsError, ValueError):
     """A command given to the controller or an environment is malformed (shape, NaN, inf)."""
+
+
+class StoreError(EnvsError):
+    """A sweep's result store could not be written while the sweep ran (a full disk, a
+    read-only or vanished folder); the message names the file and the system's reason."""

@@ -9,6 +9,7 @@ import signal
 from typing import Any
 
 from envs.commands.common import add_learner_options, eprint, learners_of, parse_sets
+from envs.sweep.claims import DEFAULT_STALE_S, MIN_STALE_S
 
 __all__ = ["RUN_OPTIONS_EPILOG", "add_run_options", "add_sweep", "cmd_sweep", "execute_spec"]
 
@@ -17,10 +18,16 @@ RUN_OPTIONS_EPILOG = (
     "written as each run finishes; the key hashes task, arm, teacher, learner, seed, the "
     "resolved config and the version. Running the same command again computes only what "
     "is missing (--redo: everything, --retry-failed: the failed runs too). The summary and "
-    "--json are read from the store. Ctrl-C or SIGTERM stops within seconds, keeps every "
-    "finished run and prints the command that resumes. Exit status: 0 success, 1 a run "
-    "failed (error or timeout, recorded in the store), 2 bad usage, config or input (one "
-    "line, nothing run), 130 interrupted."
+    "--json are read from the store. Several drivers (another terminal, or machines "
+    "sharing the disk) may run on one --out at once: each claims a run in a "
+    "<record>.claim file before computing it, so each run is computed once; a driver "
+    "finishes when every run is recorded, waiting for the runs other drivers hold, and "
+    "takes over a claim not refreshed for --stale-claim seconds. Ctrl-C or SIGTERM stops "
+    "within seconds, keeps every finished run and prints the command that resumes. Exit "
+    "status: 0 success, 1 a run failed (error or timeout, recorded in the store) or the "
+    "store could not be written mid-sweep (full disk, read-only: one line naming the file "
+    "and the command that resumes), 2 bad usage, config or input (one line, nothing "
+    "run), 130 interrupted."
 )
 
 
@@ -55,6 +62,15 @@ def add_run_options(p: argparse.ArgumentParser, default_out: str | None) -> None
         "(default: start a local Ray instance)",
     )
     p.add_argument("--run-timeout", type=float, metavar="S", help="end a run after S seconds")
+    p.add_argument(
+        "--stale-claim",
+        type=float,
+        metavar="SECONDS",
+        default=DEFAULT_STALE_S,
+        help="a run claimed by a driver whose heartbeat is older than this is taken over "
+        f"(the driver died; default {DEFAULT_STALE_S:g}, at least {MIN_STALE_S:g}; a dead "
+        "driver on this machine is detected at once)",
+    )
     p.add_argument("--redo", action="store_true", help="compute every run again")
     p.add_argument(
         "--retry-failed", action="store_true", help="compute the runs stored as failed again"
@@ -117,15 +133,16 @@ def execute_spec(args: argparse.Namespace, spec: Any, hook: Any = None) -> int:
         hook: a run hook; the runs then execute one by one in this process.
 
     Returns:
-        The exit status: 0, 1 (a run of the plan failed) or 130 (interrupted).
+        The exit status: 0, 1 (a run of the plan failed, or the store could not be
+        written mid-sweep: one line ``lmds-bench CMD: error: ...`` naming the file and the
+        command that resumes) or 130 (interrupted).
     """
-    from envs.exceptions import ConfigError
-    from envs.outputs.results import check_writable_file, versions, write_json_atomic
+    from envs.exceptions import ConfigError, StoreError
+    from envs.outputs.results import check_writable_file
     from envs.sweep.backends import InlineBackend, make_backend
-    from envs.sweep.runner import run_sweep
+    from envs.sweep.claims import check_stale_s
     from envs.sweep.spec import parse_seeds, plan
     from envs.sweep.store import Store
-    from envs.sweep.summary import format_table, summarise_records
 
     changes: dict[str, Any] = {}
     if args.seeds is not None:
@@ -139,6 +156,7 @@ def execute_spec(args: argparse.Namespace, spec: Any, hook: Any = None) -> int:
         raise ConfigError("--redo already recomputes the failed runs; give one of the two")
     if args.out is None:
         raise ConfigError("--out DIR is required")
+    stale_s = check_stale_s(getattr(args, "stale_claim", DEFAULT_STALE_S))
     jobs = plan(spec)
     store = Store(args.out)
     store.check()
@@ -156,6 +174,31 @@ def execute_spec(args: argparse.Namespace, spec: Any, hook: Any = None) -> int:
         f"{spec.name}: {len(spec.seeds)} seed(s), store {args.out}"
         + (f", run timeout {args.run_timeout:g} s" if args.run_timeout else "")
     )
+    try:
+        return _run_and_summarise(args, spec, jobs, store, backend, stale_s)
+    except StoreError as exc:
+        from envs.sweep.store import run_key
+
+        stored = len(store.records(jobs, [run_key(j) for j in jobs]))
+        eprint(
+            f"lmds-bench {getattr(args, 'command', 'sweep')}: error: {exc}; {stored} of "
+            f"{len(jobs)} run(s) stored in {args.out}; make room or make the folder "
+            f"writable, then resume with: {_resume_command(args)}"
+        )
+        return 1
+
+
+def _run_and_summarise(
+    args: argparse.Namespace, spec: Any, jobs: list[Any], store: Any, backend: Any, stale_s: float
+) -> int:
+    """Run the sweep, then print the summary from the store (and write ``--json``);
+    the exit status as :func:`execute_spec` returns it. Raises StoreError."""
+    from envs.exceptions import StoreError
+    from envs.outputs.results import versions, write_json_atomic
+    from envs.sweep.claims import os_reason
+    from envs.sweep.runner import run_sweep
+    from envs.sweep.summary import format_table, summarise_records
+
     outcome = run_sweep(
         jobs,
         store,
@@ -164,10 +207,11 @@ def execute_spec(args: argparse.Namespace, spec: Any, hook: Any = None) -> int:
         retry_failed=args.retry_failed,
         timeout=args.run_timeout,
         announce=eprint,
+        stale_claim_s=stale_s,
     )
     if outcome.interrupted is not None:
         name = signal.Signals(outcome.interrupted).name
-        stored = outcome.skipped + outcome.done
+        stored = outcome.skipped + outcome.done + outcome.others
         eprint(
             f"interrupted by {name}: {stored} of {outcome.total} run(s) stored in {args.out}, "
             f"{outcome.total - stored} remain; resume with: {_resume_command(args)}"
@@ -179,8 +223,9 @@ def execute_spec(args: argparse.Namespace, spec: Any, hook: Any = None) -> int:
     print(format_table(summary["summary"]))
     print(
         f"{summary['runs']} run(s) in the store, {summary['failed']} failed; this time "
-        f"{outcome.done} computed, {outcome.skipped} skipped, {outcome.wall_s:.1f} s on "
-        f"{backend.name} ({backend.workers} worker(s))"
+        f"{outcome.done} computed, {outcome.skipped} skipped"
+        + (f", {outcome.others} by other driver(s)" if outcome.others else "")
+        + f", {outcome.wall_s:.1f} s on {backend.name} ({backend.workers} worker(s))"
     )
     if args.json:
         doc = {
@@ -190,7 +235,10 @@ def execute_spec(args: argparse.Namespace, spec: Any, hook: Any = None) -> int:
             "store": str(args.out),
             "versions": versions(),
         }
-        write_json_atomic(args.json, doc)
+        try:
+            write_json_atomic(args.json, doc)
+        except OSError as exc:
+            raise StoreError(f"cannot write --json {args.json}: {os_reason(exc)}") from exc
         eprint(f"wrote {args.json}")
     if summary["failed"]:
         failed = [r for r in records if r["run_status"] != "ok"]
