@@ -33,6 +33,8 @@ RUN_OPTIONS_EPILOG = (
 
 def add_run_options(p: argparse.ArgumentParser, default_out: str | None) -> None:
     """The options of every sweep command: store, backend, timeout, outputs."""
+    from envs.sweep.backends import RAY_CONNECT_TIMEOUT_S
+
     p.add_argument(
         "--seeds",
         help="seeds: integers and inclusive ranges, e.g. 0-9,100,200-205",
@@ -58,8 +60,10 @@ def add_run_options(p: argparse.ArgumentParser, default_out: str | None) -> None
     )
     p.add_argument(
         "--address",
-        help="with --backend ray: 'auto' or ray://host:port of a running cluster "
-        "(default: start a local Ray instance)",
+        help="with --backend ray: 'auto', host:port or ray://host:port of a running "
+        f"cluster, probed first (nothing answering: an error within {RAY_CONNECT_TIMEOUT_S:g} "
+        "s per address; "
+        "default: start a local Ray instance)",
     )
     p.add_argument("--run-timeout", type=float, metavar="S", help="end a run after S seconds")
     p.add_argument(

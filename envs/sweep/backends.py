@@ -5,10 +5,16 @@ yields :class:`lmds._parallel.Outcome` s (index, ``ok``/``error``/``timeout``, v
 time) as the calls finish; only the driver sees them (and writes the store). Calls are
 dispatched lazily, at most one per free CPU, so stopping the iteration schedules nothing
 more; :meth:`~Backend.close` ends whatever still runs.
+
+Before ``ray.init`` connects to a running cluster, its address is probed with a TCP
+connect of at most :data:`RAY_CONNECT_TIMEOUT_S` per resolved address: ``ray.init`` has
+no time limit of its own and retries an address where nothing answers for many minutes
+(20 attempts of about 40 s each in Ray 2.61, printing warnings each time).
 """
 
 from __future__ import annotations
 
+import socket
 import time
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
@@ -16,9 +22,25 @@ from typing import Any
 from envs.exceptions import ConfigError
 from lmds._parallel import Outcome, WorkerPool, error_record
 
-__all__ = ["BACKENDS", "Backend", "InlineBackend", "LocalBackend", "RayBackend", "make_backend"]
+__all__ = [
+    "BACKENDS",
+    "RAY_CONNECT_TIMEOUT_S",
+    "Backend",
+    "InlineBackend",
+    "LocalBackend",
+    "RayBackend",
+    "make_backend",
+    "probe_ray",
+]
 
 BACKENDS = ("local", "ray")
+RAY_CONNECT_TIMEOUT_S = 5.0
+"""How long the probe of a Ray address waits for a TCP connection [s] (per address the
+host name resolves to)."""
+RAY_CLIENT_PORT = 10001
+"""The Ray client server's default port (``ray://host`` without a port)."""
+RAY_GCS_PORT = 6379
+"""The Ray head's default GCS port (``host`` without a port)."""
 
 
 class Backend:
@@ -113,12 +135,76 @@ def _guarded(fn: Callable[[Any], Any], arg: Any) -> tuple[str, Any]:
         return "error", error_record(exc)
 
 
+def _ray_endpoint(address: str) -> tuple[str, int] | None:
+    """The host and port ``ray.init(address=...)`` connects to first; None when there is
+    nothing to probe (``auto`` with the address in a form Ray resolves itself)."""
+    if address.startswith("ray://"):
+        hostport, default = address[len("ray://") :].split("/", 1)[0], RAY_CLIENT_PORT
+    else:
+        default = RAY_GCS_PORT
+        try:  # what Ray itself makes of the address (auto: RAY_ADDRESS or the last `ray start`)
+            from ray._private.services import canonicalize_bootstrap_address
+
+            hostport = canonicalize_bootstrap_address(address) or ""
+        except ConnectionError as exc:  # auto, and no cluster found
+            raise ConfigError(f"cannot reach Ray at {address}: {exc}") from exc
+        except Exception:  # a private helper of Ray: fall back to the address as given
+            hostport = "" if address == "auto" else address
+    if not hostport:
+        return None
+    host, sep, port = hostport.rpartition(":")
+    if not sep or "]" in port:  # no port (an IPv6 literal in brackets has colons inside)
+        host, port = hostport, str(default)
+    host = host.strip("[]")
+    try:
+        number = int(port)
+    except ValueError:
+        raise ConfigError(
+            f"--address {address!r}: expected auto, host:port or ray://host:port"
+        ) from None
+    if not host or not 0 < number < 65536:
+        raise ConfigError(f"--address {address!r}: expected auto, host:port or ray://host:port")
+    return host, number
+
+
+def probe_ray(address: str, timeout_s: float = RAY_CONNECT_TIMEOUT_S) -> None:
+    """Check that something answers at a Ray address before ``ray.init`` is asked.
+
+    Args:
+        address: ``auto``, ``host:port`` (a head's GCS) or ``ray://host:port`` (Ray client).
+        timeout_s: the TCP connect timeout per resolved address [s].
+
+    Raises:
+        ConfigError: nothing answers (connection refused, no route, unknown host, or no
+            answer within ``timeout_s``); the message names the address probed.
+    """
+    endpoint = _ray_endpoint(address)
+    if endpoint is None:
+        return
+    host, port = endpoint
+    where = f"{host}:{port}"
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s):
+            pass
+    except TimeoutError:
+        raise ConfigError(
+            f"Ray at {address} does not answer: no connection to {where} within "
+            f"{timeout_s:g} s; is the cluster up (`ray status` on its head)?"
+        ) from None
+    except OSError as exc:
+        raise ConfigError(
+            f"Ray at {address} does not answer: {where}: {exc.strerror or exc}; is the "
+            "cluster up (`ray status` on its head)?"
+        ) from None
+
+
 class RayBackend(Backend):
     """Ray tasks, one CPU each, on a local Ray instance or an existing cluster.
 
     Args:
-        address: ``None`` starts a local instance with ``workers`` CPUs; ``"auto"`` or
-            ``"ray://host:port"`` connects to a running cluster (its CPUs set the width).
+        address: ``None`` starts a local instance with ``workers`` CPUs; ``"auto"``,
+            ``"host:port"`` or ``"ray://host:port"`` connects to a running cluster (its
+            CPUs set the width), after :func:`probe_ray` found it answering.
         workers: CPUs of the local instance.
     """
 
@@ -140,6 +226,7 @@ class RayBackend(Backend):
             if address is None:
                 kwargs["num_cpus"] = workers
             else:
+                probe_ray(address)
                 kwargs["address"] = address
             try:
                 ray.init(**kwargs)
