@@ -220,13 +220,30 @@ def _se3_getq(c: np.ndarray, out: np.ndarray) -> None:
     W = np.empty((3, 3))
     _skew(c[:3], V)
     _skew(w, W)
-    VW = V @ W
+    VW = _mm3(V, W)
     WV = VW.T.copy()
-    WVW = WV @ W
-    VWW = VW @ W
-    out[:, :] = (
-        A * V + B * (WV + VW + WVW) - C * (VWW - VWW.T - 3.0 * WVW) + D * (WVW @ W + W @ WVW)
-    )
+    WVW = _mm3(WV, W)
+    VWW = _mm3(VW, W)
+    WVWW = _mm3(WVW, W)
+    WWVW = _mm3(W, WVW)
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = (
+                A * V[i, j]
+                + B * (WV[i, j] + VW[i, j] + WVW[i, j])
+                - C * (VWW[i, j] - VWW[j, i] - 3.0 * WVW[i, j])
+                + D * (WVWW[i, j] + WWVW[i, j])
+            )
+
+
+@_jit
+def _mm3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The 3 x 3 matrix product a b (plain loops: no BLAS to compile)."""
+    out = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = a[i, 0] * b[0, j] + a[i, 1] * b[1, j] + a[i, 2] * b[2, j]
+    return out
 
 
 @_jit
@@ -317,7 +334,7 @@ def frame_qp(
     t2 = theta * theta
     S = np.empty((3, 3))
     _skew(omega, S)
-    S2 = S @ S
+    S2 = _mm3(S, S)
     if t2 < _EPS:
         k2 = 1.0 / 12.0
     else:
@@ -343,7 +360,10 @@ def frame_qp(
         _se3_getq(e, Q)
         Jl[:3, :3] = Ji
         Jl[3:, 3:] = Ji
-        Jl[:3, 3:] = -(Ji @ Q @ Ji)
+        JQJ = _mm3(_mm3(Ji, Q), Ji)
+        for i in range(3):
+            for j in range(3):
+                Jl[i, 3 + j] = -JQJ[i, j]
     # Body Jacobian of the frame: blockdiag(R_f^T, R_f^T) [jacp; jacr], arm dofs only.
     Jb = np.empty((6, n))
     for a in range(n):
