@@ -37,14 +37,15 @@ def _stem(store: Store, job: Job) -> str:
     return store.path(job, run_key(job)).stem
 
 
-def _plant(path: Path, *, host: str, pid: int, age_s: float, machine: str = "elsewhere") -> None:
+def _plant(path: Path, *, host: str, pid: int, age_s: float, machine: str = "elsewhere") -> float:
     """A claim as another driver on another machine would have written it, its last
-    heartbeat ``age_s`` ago."""
+    heartbeat ``age_s`` ago; returns that heartbeat [unix s]."""
     beat = time.time() - age_s
     doc = {"driver": "f" * 32, "host": host, "pid": pid, "machine": machine}
     doc |= {"started": beat, "heartbeat": beat}
     path.write_text(json.dumps(doc).ljust(CLAIM_BYTES - 1) + "\n")
     os.utime(path, (beat, beat))
+    return beat
 
 
 def _leftovers(folder: Path) -> list[str]:
@@ -201,20 +202,39 @@ def test_a_driver_waits_for_a_live_claim_and_takes_it_over_when_stale(tmp_path):
     store = Store(tmp_path)
     jobs = _jobs(3, sleep_s=0.0)
     claim = tmp_path / f"{_stem(store, jobs[0])}.claim"
-    _plant(claim, host="far", pid=4242, age_s=0.0)
-    planted = json.loads(claim.read_text())["heartbeat"]
+    alive, waiting = threading.Event(), threading.Event()
+    alive.set()
+    beats = [_plant(claim, host="far", pid=4242, age_s=0.0)]
+
+    def other_driver() -> None:  # refreshes its claim until it "dies" (stops beating)
+        while alive.is_set():
+            time.sleep(0.2)
+            beats.append(_plant(claim, host="far", pid=4242, age_s=0.0))
+
+    def announce(line: str) -> None:
+        lines.append(line)
+        if line.startswith("waiting for"):
+            alive.clear()
+            waiting.set()
+
     lines: list[str] = []
-    kw = {"fn": trivial, "progress": False, "stale_claim_s": 2.0, "announce": lines.append}
-    out = run_sweep(jobs, store, LocalBackend(1), **kw)
+    beating = threading.Thread(target=other_driver)
+    beating.start()
+    try:
+        kw = {"fn": trivial, "progress": False, "stale_claim_s": 2.0, "announce": announce}
+        out = run_sweep(jobs, store, LocalBackend(1), **kw)
+    finally:
+        alive.clear()
+        beating.join()
+    assert waiting.is_set(), lines
     assert (out.done, out.others, out.remaining) == (3, 0, 0)
-    assert any(
-        "waiting for 1 run(s) claimed by another driver (far pid 4242)" in s
-        and "not refreshed for 2 s is taken over" in s
-        for s in lines
-    ), lines
+    assert (
+        "waiting for 1 run(s) claimed by another driver (far pid 4242); a claim not "
+        "refreshed for 2 s is taken over"
+    ) in lines
     record = store.path(jobs[0], run_key(jobs[0]))
-    assert record.stat().st_mtime - planted >= 2.0  # taken only once stale
-    assert _leftovers(tmp_path) == []
+    assert store.read(record)["seed"] == 0 and _leftovers(tmp_path) == []
+    assert record.stat().st_mtime - beats[-1] >= 2.0  # taken over only once stale
 
 
 @pytest.mark.parametrize("redo", [False, True])
