@@ -2,9 +2,13 @@
 # Set up a virtual environment in .venv (if needed), install the project with its
 # test and dev extras (the locked versions), check that .venv holds exactly the lock,
 # then run the linters and the test suite.
-#   bash scripts/test.sh            # default run: lint + fast tests
+#   bash scripts/test.sh            # default run: lint + fast tests, on 2 processes
 #   bash scripts/test.sh -m slow    # extra pytest arguments are passed through
+#   bash scripts/test.sh -n 0 tests/lmds   # in one process (also: -p no:xdist)
 #   LMDS_BENCH_DEPS=latest bash scripts/test.sh   # on the newest allowed versions
+# The fast set is pyproject.toml's default (addopts -m "not slow"); an -m given here
+# replaces it. The tests run on TEST_WORKERS (default 2) pytest-xdist processes unless
+# the arguments say how many (-n N) or turn xdist off (-p no:xdist).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh '.[dev]'
@@ -14,7 +18,10 @@ fi
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .
 export MUJOCO_GL=${MUJOCO_GL:-disable}  # nothing renders; no OpenGL needed
-if [ "$#" -eq 0 ]; then
-  set -- -m "not slow"
-fi
-.venv/bin/python -m pytest "$@"
+workers=(-n "${TEST_WORKERS:-2}" --dist worksteal)
+for arg in "$@"; do
+  case $arg in
+    -n | -n?* | --numprocesses | --numprocesses=* | no:xdist | -pno:xdist) workers=() ;;
+  esac
+done
+.venv/bin/python -m pytest "${workers[@]+"${workers[@]}"}" "$@"

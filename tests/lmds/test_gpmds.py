@@ -2,7 +2,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.linalg import solve_triangular
@@ -82,6 +82,23 @@ def test_adversarial_slow_pair_keeps_kappa_above_floor():
     arrays(float, (6, 2), elements=coord),
     arrays(float, (6, 2), elements=st.floats(-50, 50, allow_nan=False, width=64)),
     st.sampled_from([1e-6, 1e-2, 0.1]),
+)
+@example(np.zeros((6, 2)), np.ones((6, 2)), 0.1)  # every pair at x*: none is kept
+@example(  # six pairs at one x asking for opposite velocities, with the smallest noise
+    np.tile([1.0, 0.0], (6, 1)), np.array([[0.0, 50.0], [0.0, -50.0]] * 3), 1e-6
+)
+@example(  # 0.1 % of f's speed: kappa asked for -0.999, held above the floor
+    np.array([[0.1 * k, 0.0] for k in range(1, 7)]),
+    np.array([[-1e-4 * k, 0.0] for k in range(1, 7)]),
+    1e-6,
+)
+@example(  # against f(x) = -x everywhere: theta asked for pi
+    np.array([[0.2 * k, -0.1 * k] for k in range(1, 7)]), np.array([[0.2, -0.1]] * 6), 1e-6
+)
+@example(  # the corners of the drawn range, with the largest speeds
+    np.array([[2.0, 2.0], [-2.0, 2.0], [2.0, -2.0], [-2.0, -2.0], [2.0, 0.0], [0.0, -2.0]]),
+    np.full((6, 2), -50.0),
+    0.1,
 )
 def test_guarantees_hold_for_arbitrary_data(X, V, noise):
     f = LinearDS(np.zeros(2))

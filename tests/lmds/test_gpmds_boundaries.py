@@ -9,7 +9,7 @@ import os
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from lmds import GPMDS, LinearDS
@@ -18,35 +18,27 @@ from lmds.dynamics import LimitCycleDS
 # ---------------------------------------------------------------- random models
 
 
-@st.composite
-def models(draw):
-    """A GP-MDS with random settings and points around the attractor, and query points.
+def model_case(dim, seed, r0, r_id, lengthscale, max_speed, limit_cycle, kappa_max, n):
+    """A GP-MDS with the given settings and ``n`` points around the attractor, and queries.
 
     The queries include points within ``identity_radius``, in the blend up to
     ``min_attractor_distance``, near the support edge (``locality_radius`` from a
     training point, on both sides) and anywhere.
     """
-    dim = draw(st.sampled_from([2, 3, 4]))
-    seed = draw(st.integers(0, 2**32 - 1))
     rng = np.random.default_rng(seed)
-    r0 = draw(st.sampled_from([0.05, 0.1, 0.2]))
-    r_id = r0 * draw(st.sampled_from([0.0, 0.3, 0.5, 0.9]))
-    lengthscale = draw(st.sampled_from([0.05, 0.15, 0.4]))
-    max_speed = draw(st.sampled_from([None, 0.3, 1.0]))
     original = (
-        LinearDS(np.zeros(dim), gain=1.0)
-        if dim != 2 or draw(st.booleans())
-        else LimitCycleDS(np.zeros(2), radius=0.5, angular_speed=1.0)
+        LimitCycleDS(np.zeros(2), radius=0.5, angular_speed=1.0)
+        if limit_cycle
+        else LinearDS(np.zeros(dim), gain=1.0)
     )
     m = GPMDS(
         original,
         lengthscale=lengthscale,
         min_attractor_distance=r0,
         identity_radius=r_id,
-        kappa_max=draw(st.sampled_from([0.5, 3.0])),
+        kappa_max=kappa_max,
         max_speed=max_speed,
     )
-    n = draw(st.integers(1, 12))
     X = rng.normal(size=(n, dim))
     X *= (r0 + rng.uniform(0.0, 2.0 * lengthscale, n))[:, None] / np.linalg.norm(X, axis=1)[:, None]
     V = original.velocity_batch(X) * rng.uniform(0.2, 4.0, (n, 1))
@@ -66,12 +58,35 @@ def models(draw):
     return m, Q
 
 
+@st.composite
+def models(draw):
+    """A :func:`model_case` with random settings (2-D to 4-D, radii, speed caps, originals)."""
+    dim = draw(st.sampled_from([2, 3, 4]))
+    seed = draw(st.integers(0, 2**32 - 1))
+    r0 = draw(st.sampled_from([0.05, 0.1, 0.2]))
+    r_id = r0 * draw(st.sampled_from([0.0, 0.3, 0.5, 0.9]))
+    lengthscale = draw(st.sampled_from([0.05, 0.15, 0.4]))
+    max_speed = draw(st.sampled_from([None, 0.3, 1.0]))
+    limit_cycle = dim == 2 and not draw(st.booleans())
+    kappa_max = draw(st.sampled_from([0.5, 3.0]))
+    n = draw(st.integers(1, 12))
+    return model_case(dim, seed, r0, r_id, lengthscale, max_speed, limit_cycle, kappa_max, n)
+
+
 @settings(
     max_examples=15 if os.environ.get("HYPOTHESIS_PROFILE") == "mutation" else 40,
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow],
 )
 @given(models())
+# settings at the ends of the drawn ranges: no identity ball with the smallest radius,
+# lengthscale and caps and a single point (the 2-D limit cycle, 4-D); the largest radii,
+# lengthscale and kappa_max with 12 points (2-D, 4-D); 3-D at the largest seed
+@example(model_case(2, 0, 0.05, 0.0, 0.05, 0.3, True, 0.5, 1))
+@example(model_case(2, 1, 0.2, 0.18, 0.4, None, False, 3.0, 12))
+@example(model_case(3, 2**32 - 1, 0.1, 0.05, 0.15, 1.0, False, 0.5, 12))
+@example(model_case(4, 7, 0.2, 0.18, 0.4, None, False, 3.0, 12))
+@example(model_case(4, 3, 0.05, 0.0, 0.05, 0.3, False, 0.5, 1))
 def test_batch_queries_equal_single_point_queries(case):
     m, Q = case
     V = m.velocity_batch(Q)

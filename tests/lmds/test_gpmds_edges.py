@@ -5,7 +5,7 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from lmds import GPMDS, InvalidInputError, LinearDS, rollout
@@ -167,6 +167,12 @@ finite = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)
     st.tuples(finite, finite, finite).filter(lambda n: any(n)),
     st.integers(-150, 150),
 )
+@example((0.0, 0.0, 1.0), 0)  # the default normal
+@example((1e6, -1e6, 1e6), 150)  # 1.7e156: its squared norm overflows
+@example((1e-6, 1e-6, -1e-6), -150)  # 1.7e-156: its squared norm underflows
+@example((5e-324, 0.0, 0.0), 0)  # the smallest subnormal
+@example((1.0, 0.0, 0.0), 150)  # on an axis, the largest scale
+@example((3.0, 4.0, 0.0), -150)  # on an axis pair, the smallest scale
 def test_limit_cycle_normal_round_trips_through_to_dict(n, exponent):
     n = np.array(n) * 10.0**exponent
     if not np.any(n) or not np.isfinite(n).all():
@@ -318,6 +324,9 @@ def test_rollout_fails_on_a_solver_failure():
 
 @settings(max_examples=25, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.sampled_from([10.0, 1e3, 1e6]))
+@example(0, 10.0)
+@example(0, 1e6)  # the largest scale: an ulp of the centre is 1e-10
+@example(2**32 - 1, 1e3)
 def test_locality_at_random_scales(seed, scale):
     rng = np.random.default_rng(seed)
     centre = scale * rng.uniform(-1, 1, size=2)

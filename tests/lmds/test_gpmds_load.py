@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from lmds import GPMDS, LinearDS, ModelFormatError
@@ -28,6 +28,30 @@ def saved(tmp_path_factory):
     with np.load(path, allow_pickle=False) as f:
         arrays = {k: f[k] for k in f.files}
     return path.read_bytes(), arrays, json.loads(str(arrays["meta"])), m
+
+
+class Draws:
+    """A stand-in for ``st.data()`` in an ``@example``: ``draw`` returns the given values in turn.
+
+    An integer below zero counts from the end of the drawn range (-1: its largest value),
+    since the range depends on the saved file; each value must lie in its strategy's range.
+    """
+
+    def __init__(self, *values):
+        self.values = list(values)
+
+    def draw(self, strategy, label=None):
+        value = self.values.pop(0)
+        inner = getattr(strategy, "wrapped_strategy", strategy)
+        if isinstance(value, int) and hasattr(inner, "end"):  # st.integers(start, end)
+            value = inner.end + 1 + value if value < 0 else value
+            assert inner.start <= value <= inner.end, (value, inner)
+        elif hasattr(inner, "elements"):  # st.sampled_from
+            assert value in inner.elements, value
+        return value
+
+    def __repr__(self):
+        return f"Draws{tuple(self.values)!r}"
 
 
 def expect_format_error(path, match=None):
@@ -170,6 +194,10 @@ def test_an_empty_model_round_trips(tmp_path):
     max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
 @given(st.data())
+@example(data=Draws(0))  # an empty file
+@example(data=Draws(4))  # the zip signature alone
+@example(data=Draws(-22))  # the end-of-central-directory record cut off
+@example(data=Draws(-1))  # one byte short
 def test_truncated_files(tmp_path, saved, data):
     content = saved[0]
     cut = data.draw(st.integers(0, len(content) - 1))
@@ -182,6 +210,10 @@ def test_truncated_files(tmp_path, saved, data):
     max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
 @given(st.data())
+@example(data=Draws(0, 0))  # the first bit of the zip signature
+@example(data=Draws(40, 7))  # in the first local header's zip64 field
+@example(data=Draws(58, 0))  # the first byte of the first entry (the .npy magic)
+@example(data=Draws(-1, 7))  # the last bit of the file
 def test_flipped_bytes_are_refused_or_harmless(tmp_path, saved, data):
     content, _, _, m = saved
     pos = data.draw(st.integers(0, len(content) - 1))
@@ -205,6 +237,10 @@ def test_flipped_bytes_are_refused_or_harmless(tmp_path, saved, data):
     max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
 @given(st.binary(min_size=0, max_size=2000))
+@example(b"")
+@example(b"PK\x05\x06" + bytes(18))  # an empty zip archive
+@example(b"PK\x03\x04")  # a zip's first signature alone
+@example(b"\x93NUMPY\x01\x00")  # a .npy header, not an archive
 def test_random_bytes(tmp_path, blob):
     path = tmp_path / "random.npz"
     path.write_bytes(blob)
@@ -215,6 +251,12 @@ def test_random_bytes(tmp_path, blob):
     max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
 @given(st.data())
+@example(data=Draws("meta", 0, b""))  # an empty entry
+@example(data=Draws("X", 0, b""))
+@example(data=Draws("alpha", -1, b"\x00"))  # one byte appended
+@example(data=Draws("meta", -1, b"}"))
+@example(data=Draws("L", 10, b"\x93NUMPY"))  # a header cut short, then another
+@example(data=Draws("z", -1, b""))  # unchanged: it loads
 def test_random_bytes_inside_a_valid_archive(tmp_path, saved, data):
     """Each entry replaced by random bytes, the zip itself intact (CRC right)."""
     import zipfile

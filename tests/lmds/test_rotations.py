@@ -2,7 +2,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.spatial.transform import Rotation
@@ -13,6 +13,12 @@ finite = st.floats(-10, 10, allow_nan=False, allow_infinity=False)
 
 
 @given(arrays(float, 3, elements=finite))
+@example(np.zeros(3))  # no rotation: the small-angle branch
+@example(np.array([0.0, 0.0, 1e-13]))  # under SMALL_ANGLE (1e-12): the identity
+@example(np.array([0.0, 2e-12, 0.0]))  # just over it: Rodrigues' formula
+@example(np.array([math.pi, 0.0, 0.0]))  # a half turn
+@example(np.array([0.0, -2.0 * math.pi, 0.0]))  # a full turn: the identity again
+@example(np.full(3, -10.0))  # the corner of the drawn range
 def test_rodrigues_matches_scipy(theta):
     R = rotations.rotation_matrix(theta, 3)
     np.testing.assert_allclose(R, Rotation.from_rotvec(theta).as_matrix(), atol=1e-12)
@@ -39,6 +45,15 @@ def test_2d_angle_convention_is_counter_clockwise():
 
 @settings(max_examples=200)
 @given(st.integers(2, 5).flatmap(lambda d: st.tuples(*[arrays(float, d, elements=finite)] * 2)))
+@example((np.array([1.0, 0.0]), np.array([-1.0, 0.0])))  # 2-D anti-parallel: phi = +pi
+@example((np.array([0.0, 1.0]), np.array([0.0, -3.0])))  # atan2 at -pi, mapped to +pi
+@example((np.array([1.0, 2.0, 3.0]), np.array([2.0, 4.0, 6.0])))  # parallel: the identity
+@example((np.array([1.0, 2.0, 3.0]), np.array([-1.0, -2.0, -3.0])))  # anti-parallel, 3-D
+@example((np.array([0.0, 0.0, 0.0, 5.0]), np.array([0.0, 0.0, 0.0, -0.5])))  # 4-D, on an axis
+@example((np.array([1.0, -1.0, 1.0, -1.0, 1.0]), np.array([-1.0, 1.0, -1.0, 1.0, -1.0])))
+@example((np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])))  # a quarter turn
+@example((np.array([1.0, 1e-13, 0.0]), np.array([1.0, 0.0, 0.0])))  # within PARALLEL_TOL
+@example((np.zeros(3), np.array([1.0, 0.0, 0.0])))  # no direction: the identity
 def test_minimal_rotation_maps_direction_by_the_angle_between(uv):
     u, v = uv
     dim = u.shape[0]
