@@ -8,7 +8,8 @@ reorganised. Each test re-runs one and asserts exact equality of every field: pe
 episode success, duration, interventions, points, tracking errors and task metrics, and
 the run's aggregate metrics. Floats compare exactly (the JSON round trip is exact).
 
-polish-v1 (about 20 s) runs with ``-m slow``; the other three run by default.
+polish-v1 (about 20 s) and reach-obstacle-v1 on KUKA (the same task as on WAM; lasa-arm-v1
+pins the KUKA arm) run with ``-m slow``; the other two run by default.
 
 Re-derived when the control step moved into compiled kernels (``envs/robot/_kernels.py``:
 the IK's QP assembled in one pass and solved in closed form when no bound binds, instead
@@ -28,7 +29,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 REFERENCE = Path(__file__).with_name("reference_runs.json")
-_SLOW = {("polish-v1", "kuka", 0)}
+_SLOW = {("polish-v1", "kuka", 0), ("reach-obstacle-v1", "kuka", 2)}
 
 
 def _derive_module() -> Any:

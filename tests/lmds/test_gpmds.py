@@ -196,6 +196,17 @@ def test_bad_training_input(X, V):
     assert m.n_points == 0
 
 
+def test_unwrap_takes_end_start_or_none():
+    """The argument check (on LASA data, why "end": test_lasa_benchmark, -m slow)."""
+    X, V = curved_demo(60)
+    for mode in ("end", "start", "none"):
+        assert GPMDS(LinearDS(np.zeros(2))).add_demonstration(X, V, unwrap=mode) > 0
+    m = GPMDS(LinearDS(np.zeros(2)))
+    with pytest.raises(InvalidInputError, match="unwrap"):
+        m.add_demonstration(X, V, unwrap="sideways")
+    assert m.n_points == 0
+
+
 @pytest.mark.parametrize("bad", [[np.nan, 0.0], [0.0, np.inf], [1.0, 2.0, 3.0], 1.0])
 def test_bad_query_input(model2d, bad):
     for fn in (model2d.velocity, model2d.modulation, model2d.parameters):

@@ -35,6 +35,7 @@ def test_identity_near_the_attractor_in_the_learned_field(cshape):
         np.testing.assert_array_equal(model.modulation(x), np.eye(2))
 
 
+@pytest.mark.slow  # 15-20 s; the fast set checks unwrap_from_end and the argument cheaply
 def test_end_anchored_unwrapping_is_what_makes_leaf_1_work():
     """Forward unwrapping puts demos on different 2 pi branches (LMDS.md §2)."""
     from lmds import GPMDS, LinearDS, lasa, rollout
@@ -64,6 +65,7 @@ def test_settings_replace_validates_names():
             LasaSettings().replace(**bad)
 
 
+@pytest.mark.slow  # two full Line runs, 15-25 s; test_gpmds checks bit-exact learning cheaply
 def test_run_benchmark_is_deterministic_apart_from_timings():
     a = run_benchmark(["Line"], workers=1)
     b = run_benchmark(["Line"], workers=1)
