@@ -12,13 +12,16 @@ The cases, their thresholds and the rates measured when they were set are kept i
 - ``min_solved_rate`` / ``max_solved_rate``: fraction of seeds whose run is ``solved``
   (converged and the held-out evaluation passed), used by the v2 cases.
 
-Cases marked ``"slow": true`` run with ``-m slow``. Cases with ``"tier": "measurement"``
-(also slow) hold the thresholds of the v2 tasks over their 10 measured seeds and run
-only with ``-m measurement`` (about 1.5 h on 2 cores); CI runs ``-m "slow and not
-measurement"``, where each v2 task, arm and teacher has a case on seeds 0-1 whose
-thresholds come from the same measurement (each seed's run is deterministic). To
-re-measure the rates after a deliberate change: ``python tests/envs/test_regression.py
-[--all]`` rewrites the ``measured`` entries (thresholds are edited by hand).
+Cases marked ``"slow": true`` run with ``-m slow``. CI runs ``-m "slow and not
+measurement"``: one full-settings case per task and teacher, on the task's default arm
+(reach-obstacle on WAM, polish and lasa-arm on KUKA); the v2 tasks' cases there run seeds
+0-1 (reach-obstacle-v2 with the perfect and none teachers: 0-9), their thresholds from the
+10-seed measurement (each seed's run is deterministic). Cases with ``"tier":
+"measurement"`` (also slow) run only with ``-m measurement`` (not in CI): the v2 tasks'
+thresholds over their 10 measured seeds, and the full-settings cases of the other arm
+(their ids end with the seeds when there are fewer than 10). To re-measure the rates
+after a deliberate change: ``python tests/envs/test_regression.py [--all]`` rewrites the
+``measured`` entries (thresholds are edited by hand).
 """
 
 from __future__ import annotations
@@ -48,6 +51,8 @@ def _case_id(case: dict[str, Any]) -> str:
     shape = case["overrides"].get("shape")
     kind = "fast" if not case.get("slow") else case.get("tier", "full")
     name = f"{case['task']}-{case['arm']}-{case['teacher']}-{kind}"
+    if kind == "measurement" and len(case["seeds"]) < 10:  # beside the 10-seed case
+        name += f"-seeds{case['seeds'][0]}-{case['seeds'][-1]}"
     return name + (f"-{shape}" if shape else "")
 
 
@@ -102,11 +107,13 @@ def test_thresholds_file_is_consistent():
             rate = measured[key.removeprefix("min_").removeprefix("max_")]
             ok = rate >= case[key] if key.startswith("min_") else rate <= case[key]
             assert ok, f"{_case_id(case)}: the measured {key} does not meet its own threshold"
-    ci = {(c["task"], c["arm"], c["teacher"]) for c in cases if c.get("tier") != "measurement"}
+    # CI keeps a case of every task and teacher; the measurement tier is slow too
+    ci = {(c["task"], c["teacher"]) for c in cases if c.get("tier") != "measurement"}
+    assert {(c["task"], c["teacher"]) for c in cases} == ci
     for case in cases:
-        if case.get("tier") == "measurement":  # its seeds 0-1 run in CI
-            assert len(case["seeds"]) >= 10, _case_id(case)
-            assert (case["task"], case["arm"], case["teacher"]) in ci, _case_id(case)
+        if case.get("tier") == "measurement":
+            assert case.get("slow"), _case_id(case)
+            assert case["seeds"] == list(range(len(case["seeds"]))), _case_id(case)
     baselines = {(c["task"], c["teacher"]) for c in cases if "max_success_rate" in c}
     assert {("reach-obstacle-v1", "none"), ("polish-v1", "none")} <= baselines
 
