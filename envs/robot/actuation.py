@@ -16,7 +16,7 @@ import numpy.typing as npt
 import pinocchio
 
 from envs.exceptions import ConfigError
-from envs.robot import _kernels
+from envs.robot import _step_kernels as _kernels
 from envs.robot._util import as_index
 from envs.robot.controller_config import ControllerConfig, per_joint
 
@@ -95,7 +95,7 @@ class JointActuation:
         self._tmp_joint = np.empty(n)
         self._tmp_joint2 = np.empty(n)
         self._q_ref = np.empty(n)
-        if cfg.mode == "position":  # packed for envs.robot._kernels.servo_step
+        if cfg.mode == "position":  # packed for envs.robot._step_kernels.servo_step
             self._servo = np.stack([self._kv_over_kp, self._kp, self._ctrl_lo, self._ctrl_hi])
             self._servo_flags = int(cfg.velocity_feedforward) | 2 * int(cfg.bias_compensation)
         self._act_arr = np.asarray(actuator_ids, dtype=np.int64)

@@ -66,7 +66,7 @@ import numpy as np
 import numpy.typing as npt
 
 from envs.exceptions import ConfigError, InvalidCommandError
-from envs.robot import _kernels
+from envs.robot import _step_kernels as _kernels
 from envs.robot.actuation import JointActuation
 from envs.robot.binding import bind_arm, geom_ids, resolve_home, scene_arguments
 from envs.robot.controller_config import MODES, ControllerConfig, ControlStatus
@@ -95,6 +95,21 @@ def _check_vector(value: npt.ArrayLike, name: str) -> np.ndarray:
     if not np.isfinite(arr).all():
         raise InvalidCommandError(f"{name} must be finite; got {arr.tolist()}")
     return arr
+
+
+def _command(v: npt.ArrayLike) -> np.ndarray:
+    """``v`` itself when it is a finite float64 array of shape (3,) (the hot path), else
+    :func:`_check_vector`'s conversion or error."""
+    if (
+        type(v) is np.ndarray
+        and v.dtype == np.float64
+        and v.shape == (3,)
+        and math.isfinite(v[0])
+        and math.isfinite(v[1])
+        and math.isfinite(v[2])
+    ):
+        return v
+    return _check_vector(v, "linear_velocity")
 
 
 def _substeps(control_dt: float, timestep: float) -> int:
@@ -224,7 +239,6 @@ class CartesianVelocityController:
         self._c_site_xmat = cdata.site_xmat[self._site_id]
         self._site_xpos = data.site_xpos[self._site_id]
         self._site_xmat = data.site_xmat[self._site_id]
-        self._make_constraint = model.neq > 0
         self._out = np.empty(3)
 
     @classmethod
@@ -352,16 +366,7 @@ class CartesianVelocityController:
             InvalidCommandError: A command is not a finite array of shape (3,).
             RuntimeError: :meth:`reset` was not called first.
         """
-        v = linear_velocity
-        if not (
-            type(v) is np.ndarray
-            and v.dtype == np.float64
-            and v.shape == (3,)
-            and math.isfinite(v[0])
-            and math.isfinite(v[1])
-            and math.isfinite(v[2])
-        ):
-            v = _check_vector(linear_velocity, "linear_velocity")
+        v = _command(linear_velocity)
         w = None
         if angular_velocity is not None:
             w = _check_vector(angular_velocity, "angular_velocity")
@@ -374,31 +379,15 @@ class CartesianVelocityController:
         out = self._out
 
         # 1. Integrate the desired pose and bound its lead over the actual pose.
-        if w is None:
-            flags = _kernels.pose_step(v, dt, pose.buf, cfg.max_lead, pose.cos_half_lead, target)
-            lead_clamped = bool(flags & 1)
-            if flags & 2:
-                pose.clamp_orientation()
-                target[:4] = pose.quat_ref
-                lead_clamped = True
-        else:
-            lead_clamped = pose.advance(v, w, dt)
-            target[:4] = pose.quat_ref
-            target[4:] = pose.p_ref
+        lead_clamped = pose.advance_target(v, w, dt, target)
 
         # 2. Differential IK on the reference configuration.
         ik = self.ik
         t0 = time.perf_counter()
         dq, solver_failed, limit_active = ik.solve()
         ik_time = time.perf_counter() - t0
-        cdata = ik.conf.data
-        qpos = self._c_qpos
-        joints.q_prev[:] = qpos[self._qi]
-        mujoco.mj_integratePos(model, qpos, dq, 1.0)
-        mujoco.mj_kinematics(model, cdata)
-        mujoco.mj_comPos(model, cdata)
-        if self._make_constraint:
-            mujoco.mj_makeConstraint(model, cdata)
+        joints.q_prev[:] = self._c_qpos[self._qi]
+        ik.integrate(dq)
         _kernels.joint_step(
             dq[self._vi], joints.buf, dt, self._c_site_xpos, self._c_site_xmat, pose.buf, out
         )

@@ -21,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from envs.exceptions import ConfigError
-from envs.robot import _kernels
+from envs.robot import _ik_kernels as _kernels
 from envs.robot._util import as_index
 from envs.robot.controller_config import ControllerConfig, per_joint
 from envs.robot.obstacle_limit import ObstacleAvoidanceLimit
@@ -170,7 +170,7 @@ class DifferentialIK:
         self._no_rows_a = np.zeros((0, n))
         self._sense_a = np.zeros(n, dtype=c_int)
         self._posture_diag_a = np.full(n, cfg.posture_cost**2 + self._damping)
-        # Packed parameters of the compiled QP (envs.robot._kernels.ik_step).
+        # Packed parameters of the compiled QP (envs.robot._ik_kernels.ik_step).
         self._fpar = np.concatenate(
             [
                 [
@@ -241,6 +241,16 @@ class DifferentialIK:
             self._dq[:] = 0.0
             return self._dq, True, False
         return dq, False, active
+
+    def integrate(self, dq: np.ndarray) -> None:
+        """Move the IK configuration by ``dq`` (nv,) [rad] and update its kinematics and
+        Jacobian quantities (what ``mink.Configuration.integrate_inplace(dq, 1)`` does)."""
+        model, data = self.conf.model, self.conf.data
+        mujoco.mj_integratePos(model, self._c_qpos, dq, 1.0)
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        if model.neq > 0:
+            mujoco.mj_makeConstraint(model, data)
 
     def _box_bounds(self, q: np.ndarray) -> None:
         """Joint position (ConfigurationLimit) and velocity (VelocityLimit) bounds on dq."""

@@ -14,7 +14,7 @@ from mink.limits.collision_avoidance_limit import (
 )
 
 from envs.exceptions import ConfigError
-from envs.robot import _kernels
+from envs.robot import _ik_kernels as _kernels
 from envs.robot.controller_config import ControllerConfig
 
 __all__ = ["ClearanceQuery", "ObstacleAvoidanceLimit", "obstacle_limit"]
@@ -222,7 +222,7 @@ class ClearanceQuery:
 
     ``d`` is MuJoCo's ``mj_geomDistance`` of an (arm geom, obstacle geom) pair; it is
     asked only for pairs whose arm-geom bounding sphere comes within ``cap`` of the
-    obstacle's bounding box (:func:`envs.robot._kernels.sphere_box_broadphase`, a lower
+    obstacle's bounding box (:func:`envs.robot._ik_kernels.sphere_box_broadphase`, a lower
     bound of the true distance), so the result is the one of querying every pair.
     Planes and height fields are always queried.
 

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
+from envs.robot import _step_kernels
 from envs.robot._util import norm3
 from envs.robot.controller_config import ControllerConfig
 
@@ -40,7 +41,7 @@ class PoseReference:
 
     Attributes:
         buf: The buffer the attributes below are views of, shape (25,) (layout
-            :data:`envs.robot._kernels.POSE_SIZE`).
+            :data:`envs.robot._step_kernels.POSE_SIZE`).
         p_ref: Desired position (integrated, lead-bounded), shape (3,), [m].
         quat_ref: Desired orientation, unit quaternion (w, x, y, z).
         p_cmd: Start position plus the integral of every command since
@@ -126,6 +127,27 @@ class PoseReference:
             mujoco.mju_normalize4(self._tmp_quat2)
             self.quat_ref[:] = self._tmp_quat2
         return self._clamp_lead()
+
+    def advance_target(
+        self, v: np.ndarray, w: np.ndarray | None, dt: float, target: np.ndarray
+    ) -> bool:
+        """:meth:`advance`, then write the reference pose into the IK ``target`` (7,):
+        quaternion (w, x, y, z), position [m]. Without ``w``, in one compiled call.
+
+        Returns:
+            True when the reference was clamped to the lead bounds.
+        """
+        if w is not None:
+            clamped = self.advance(v, w, dt)
+            target[:4] = self.quat_ref
+            target[4:] = self.p_ref
+            return clamped
+        cfg = self.config
+        flags = _step_kernels.pose_step(v, dt, self.buf, cfg.max_lead, self.cos_half_lead, target)
+        if flags & 2:
+            self.clamp_orientation()
+            target[:4] = self.quat_ref
+        return flags != 0
 
     def angle_to(self, xmat: np.ndarray) -> float:
         """Angle between the desired orientation and a rotation matrix (9,), in [rad]."""

@@ -11,7 +11,7 @@ the run's aggregate metrics. Floats compare exactly (the JSON round trip is exac
 polish-v1 (about 20 s) and reach-obstacle-v1 on KUKA (the same task as on WAM; lasa-arm-v1
 pins the KUKA arm) run with ``-m slow``; the other two run by default.
 
-Re-derived when the control step moved into compiled kernels (``envs/robot/_kernels.py``:
+Re-derived when the control step moved into compiled kernels (``envs/robot/_*_kernels.py``:
 the IK's QP assembled in one pass and solved in closed form when no bound binds, instead
 of numpy's BLAS sums and DAQP): against the references before, every count, flag, step
 and failure of the four runs is the same and the floats differ by at most 1.2e-11

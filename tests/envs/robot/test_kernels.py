@@ -1,4 +1,4 @@
-"""The compiled kernels of the control step (envs.robot._kernels) against what they replace.
+"""The compiled kernels of the control step (envs.robot._*_kernels) against what they replace.
 
 Each kernel is checked against the mink or MuJoCo function it stands in for: the SE(3)
 frame-task residual and Jacobian, the posture task and the limits (``mink``), the
@@ -17,7 +17,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from envs.robot import _kernels as K
+from envs.robot import _ik_kernels as IK
+from envs.robot import _lie_kernels as L
 from envs.robot.controller import CartesianVelocityController
 from envs.robot.scene import SceneConfig, build_scene, compile_scene
 
@@ -46,12 +47,12 @@ def test_quaternion_conversions_match_mujoco():
         mat_ref = np.empty(9)
         mujoco.mju_quat2Mat(mat_ref, q)
         mat = np.empty(9)
-        K.quat2mat(q, mat)
+        L.quat2mat(q, mat)
         np.testing.assert_allclose(mat, mat_ref, atol=1e-15)
         quat_ref = np.empty(4)
         mujoco.mju_mat2Quat(quat_ref, mat_ref)
         quat = np.empty(4)
-        K.mat2quat(mat_ref, quat)
+        L.mat2quat(mat_ref, quat)
         np.testing.assert_allclose(quat, quat_ref, atol=1e-15)
 
 
@@ -74,7 +75,7 @@ def test_rotation_velocity_matches_mujoco():
         mujoco.mju_quat2Vel(ref, diff, 1.0)
         ref /= 0.002
         out = np.empty(3)
-        K.rotation_velocity(b, a, 0.002, out)
+        L.rotation_velocity(b, a, 0.002, out)
         np.testing.assert_allclose(out, ref, atol=1e-9)
 
 
@@ -124,7 +125,7 @@ def test_frame_qp_is_mink_objective_and_bounds(wam_ik, scale):
         H, c = np.empty((n, n)), np.empty(n)
         lo, hi = np.empty(n), np.empty(n)
         sid = ik._site_id
-        K.frame_qp(
+        IK.frame_qp(
             conf.data.site_xpos[sid], conf.data.site_xmat[sid], jac[:3], jac[3:],
             target.wxyz_xyz, ik._cost, ik.frame_task.gain, ik.frame_task.lm_damping, q,
             posture, ik.posture_task.cost[0] ** 2 * ik.posture_task.gain,
@@ -159,7 +160,7 @@ def test_closed_form_solution_and_box_test():
         width = [10.0, 0.5 * np.abs(x_ref).max()][k % 2]
         lo, hi = np.full(n, -width), np.full(n, width)
         x = np.empty(n)
-        state = K.solve_unconstrained(H, c, lo, hi, x, L)
+        state = IK.solve_unconstrained(H, c, lo, hi, x, L)
         np.testing.assert_allclose(x, x_ref, rtol=1e-10, atol=1e-12)
         inside = bool(np.all((x_ref >= lo) & (x_ref <= hi)))
         assert state == (0 if inside else 1)
@@ -174,7 +175,7 @@ def test_closed_form_rejects_an_indefinite_hessian():
     H = np.eye(n)
     H[3, 3] = -1.0
     x = np.empty(n)
-    state = K.solve_unconstrained(
+    state = IK.solve_unconstrained(
         H, np.ones(n), np.full(n, -1.0), np.full(n, 1.0), x, np.empty((n, n))
     )
     assert state == -1
@@ -182,10 +183,10 @@ def test_closed_form_rejects_an_indefinite_hessian():
 
 def test_near_bounds_boundaries():
     lo, hi = np.zeros(3), np.ones(3)
-    assert not K.near_bounds(np.full(3, 0.5), lo, hi)
-    assert K.near_bounds(np.array([0.5, 1e-9, 0.5]), lo, hi)
-    assert K.near_bounds(np.array([0.5, 0.5, 1.0 - 1e-9]), lo, hi)
-    assert not K.near_bounds(np.array([0.5, 2e-9, 1.0 - 2e-9]), lo, hi)
+    assert not IK.near_bounds(np.full(3, 0.5), lo, hi)
+    assert IK.near_bounds(np.array([0.5, 1e-9, 0.5]), lo, hi)
+    assert IK.near_bounds(np.array([0.5, 0.5, 1.0 - 1e-9]), lo, hi)
+    assert not IK.near_bounds(np.array([0.5, 2e-9, 1.0 - 2e-9]), lo, hi)
 
 
 def test_broadphase_is_a_lower_bound_of_the_true_distance(wam_ik):
@@ -203,7 +204,7 @@ def test_broadphase_is_a_lower_bound_of_the_true_distance(wam_ik):
             ctrl.home_q + rng.normal(0.0, 0.8, 7), ctrl.joint_lower, ctrl.joint_upper
         )
         mujoco.mj_kinematics(model, data)
-        count, slack = K.sphere_box_broadphase(
+        count, slack = IK.sphere_box_broadphase(
             data.geom_xpos, data.geom_xmat, limit._arm_u, limit._obs_u, limit._aabb_c,
             limit._aabb_h, limit._reach, limit._reach_dist, limit._grid, found,
         )  # fmt: skip
