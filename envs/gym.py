@@ -9,7 +9,7 @@ Importing this module registers one id per task, ``lmds_bench/<task-name>``::
     obs, info = env.reset(seed=0)
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
 
-The environment is the same MuJoCo simulation as :class:`envs.tasks.base.TaskEnv` (which
+The environment is the same MuJoCo simulation as :class:`envs.tasks.env.TaskEnv` (which
 it wraps): the action is the end-effector velocity in the world frame, shape (3,) [m/s],
 bounded by the task's speed cap (its config's ``max_speed``); the observation is a
 ``Dict`` of ``ee_position`` (3,) [m] (bounded by the arm's tracking workspace widened by
@@ -24,7 +24,7 @@ starts the task's training schedule again (:meth:`envs.tasks.base.Task.restart`)
 same seed gives the same trajectory. ``reset(options={"start": [x, y, z]})`` starts from a
 given point instead of a drawn training start.
 
-With ``teacher=`` one of :data:`envs.teacher.PROFILES` other than ``"none"``, the
+With ``teacher=`` one of :data:`envs.teaching.teacher.PROFILES` other than ``"none"``, the
 scripted teacher watches the episode and drives the arm where the motion strays from the
 task's intent, as in the incremental loop; ``info`` says when it does and what it
 commanded, so a learner can take its corrections as labels.
@@ -65,7 +65,7 @@ class LmdsBenchEnv(gymnasium.Env):
         task: a registered task name (see :data:`envs.ALL`).
         arm: ``"wam"`` or ``"kuka"``; None for the task's default arm.
         config: None (defaults), the task's config instance, or a dict of overrides.
-        teacher: the scripted teacher's profile (:data:`envs.teacher.PROFILES`); ``"none"``
+        teacher: the scripted teacher's profile (:data:`envs.teaching.teacher.PROFILES`); ``"none"``
             (the default) leaves the action alone.
         seed: seed of the generator used until ``reset(seed=...)`` gives another.
 
@@ -108,7 +108,7 @@ class LmdsBenchEnv(gymnasium.Env):
 
     @property
     def dm_env(self) -> Any:
-        """The wrapped :class:`envs.tasks.base.TaskEnv` (model, data, controller...)."""
+        """The wrapped :class:`envs.tasks.env.TaskEnv` (model, data, controller...)."""
         return self._env
 
     def reset(

@@ -2,8 +2,7 @@
 
 A :class:`Task` holds a task's geometry (from its frozen config), the original
 dynamics, the start sets, the teacher's intent and the success criteria.
-:class:`envs.tasks.env.TaskEnv` puts a task into MuJoCo (``TaskEnv`` is still importable
-from here, deprecated: import it from :mod:`envs.tasks` or :mod:`envs.tasks.env`).
+:class:`envs.tasks.env.TaskEnv` puts a task into MuJoCo.
 """
 
 from __future__ import annotations
@@ -447,11 +446,3 @@ def box_rotation(quat: tuple[float, ...]) -> np.ndarray:
     mat = np.empty(9)
     mujoco.mju_quat2Mat(mat, np.asarray(quat, dtype=float))
     return mat.reshape(3, 3)
-
-
-def __getattr__(name: str) -> Any:
-    if name == "TaskEnv":  # deprecated location; TaskEnv lives in envs.tasks.env
-        from envs.tasks.env import TaskEnv
-
-        return TaskEnv
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

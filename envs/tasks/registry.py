@@ -11,8 +11,8 @@ from collections.abc import Callable
 from typing import Any
 
 from envs.exceptions import ConfigError, UnknownNameError
-from envs.tasks.base import TaskEnv
 from envs.tasks.config import override
+from envs.tasks.env import TaskEnv
 from envs.tasks.lasa_arm import LasaArm
 from envs.tasks.lasa_arm_v2 import LasaArmV2
 from envs.tasks.polish import Polish
@@ -101,7 +101,7 @@ def load(name: str, arm: str | None = None, seed: int = 0, config: Any = None) -
         config: None (defaults), the task's config instance, or a dict of overrides.
 
     Returns:
-        An :class:`envs.tasks.base.TaskEnv` (a ``dm_env.Environment``).
+        An :class:`envs.tasks.env.TaskEnv` (a ``dm_env.Environment``).
 
     Raises:
         UnknownNameError: unknown task or arm (the message lists the valid ones).

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 import envs
-from envs.learning import run_task
 from envs.tasks.lasa_arm import PlanarPolicy
+from envs.teaching.loop import run_task
 
 ONE_START = {"eval_starts": [[0.50, 0.10, 0.26]]}
 
