@@ -184,22 +184,26 @@ class ContactForce:
         point = np.zeros(3)
         normal = 0.0
         count = 0
-        pair = {self.tool, self.surface}
         ncon = d.ncon
         contacts = d.contact if ncon else None
-        geoms = contacts.geom[:ncon].tolist() if ncon else []
-        for i, (g1, g2) in enumerate(geoms):
-            if {g1, g2} != pair:
-                continue
+        tool, surface = self.tool, self.surface
+        mine = [
+            i
+            for i, (g1, g2) in enumerate(contacts.geom.tolist() if ncon else ())
+            if (g1 == tool and g2 == surface) or (g1 == surface and g2 == tool)
+        ]
+        if mine:
+            frames, positions, geom2 = contacts.frame, contacts.pos, contacts.geom[:, 1]
+        for i in mine:
             mujoco.mj_contactForce(m, d, i, self._f)
-            frame = contacts.frame[i].reshape(3, 3)  # rows: normal (geom1 -> geom2), tangents
+            frame = frames[i].reshape(3, 3)  # rows: normal (geom1 -> geom2), tangents
             world = frame.T @ self._f[:3]  # force of geom1 on geom2
-            if g2 != self.tool:
+            if int(geom2[i]) != tool:
                 world = -world
             total += world
             fn = float(self._f[0])
             normal += fn
-            point += fn * contacts.pos[i]
+            point += fn * positions[i]
             count += 1
         where = point / normal if normal > 0 else np.full(3, np.nan)
         return ForceReading(normal, total, where, count)

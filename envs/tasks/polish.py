@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from envs.exceptions import ConfigError
+from envs.robot._lie_kernels import jit
 from envs.robot.scene import SceneConfig, SurfaceSpec, TargetSpec
 from envs.tasks.base import Intent, StartBoxConfig, Task
 from envs.tasks.paths import ReferencePath
@@ -126,6 +127,19 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+@jit
+def _min_sqdist_2d(points: np.ndarray, u: float, w: float) -> float:
+    """The smallest squared distance [m^2] from (u, w) to the rows of ``points`` (N, 2)."""
+    best = np.inf
+    for i in range(points.shape[0]):
+        du = points[i, 0] - u
+        dw = points[i, 1] - w
+        d2 = du * du + dw * dw
+        if d2 < best:
+            best = d2
+    return best
+
+
 class PolishTracker:
     """Counts cycles about the spot and checks them against the pattern."""
 
@@ -149,11 +163,9 @@ class PolishTracker:
         self._cycle_start: tuple[float, float] | None = None
         self._err = 0.0
         self._herr = 0.0
-        self._work = np.empty_like(self.pts2)
 
     def _pattern_distance(self, u: float, w: float) -> float:
-        np.subtract(self.pts2, (u, w), out=self._work)
-        return math.sqrt(float(np.min(np.einsum("ij,ij->i", self._work, self._work))))
+        return math.sqrt(_min_sqdist_2d(self.pts2, u, w))
 
     def update(self, t: float, x: np.ndarray, v: np.ndarray, contact: bool) -> None:
         c = self.c

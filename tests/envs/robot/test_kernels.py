@@ -245,3 +245,17 @@ def test_clearance_query_equals_every_pair_queried(wam_ik):
         below_cap += brute < 0.05
     assert below_cap > 0  # some configurations come within the cap
     assert ClearanceQuery(model, arm, [], cap=0.05)(data) == np.inf
+
+
+def test_pattern_distance_kernel_is_the_numpy_formula_bit_for_bit():
+    """The polishing tracker's compiled nearest-pattern-point distance equals the numpy
+    expression it replaced (difference, row-wise sum of squares, minimum) exactly."""
+    from envs.tasks.polish import _min_sqdist_2d
+    from envs.tasks.registry import make_task
+
+    points = np.asarray(make_task("polish-v2", "kuka", None, 3).pattern_2d)
+    rng = np.random.default_rng(2)
+    for u, w in rng.normal(0.0, 0.1, (2000, 2)):
+        work = points - (u, w)
+        assert _min_sqdist_2d(points, u, w) == float(np.min(np.einsum("ij,ij->i", work, work)))
+    assert _min_sqdist_2d(points[:0], 0.0, 0.0) == np.inf
