@@ -183,7 +183,7 @@ def test_the_lock_ships_in_the_wheel(tmp_path):
     pytest.importorskip("setuptools")
     src = tmp_path / "src"
     src.mkdir()
-    for name in ("pyproject.toml", "README.md", "setup.py"):
+    for name in ("pyproject.toml", "README.md"):
         if (ROOT / name).is_file():
             shutil.copy(ROOT / name, src / name)
     for pkg in ("lmds", "envs", "assets"):

@@ -1,7 +1,10 @@
-"""A normal (non-editable) install runs a MuJoCo task from outside the checkout."""
+"""The wheel: pyproject.toml lists every package, the wheel carries the code, the lock and
+the MJCF models, and a normal (non-editable) install runs a MuJoCo task from outside the
+checkout."""
 
 from __future__ import annotations
 
+import fnmatch
 import json
 import os
 import subprocess
@@ -15,6 +18,37 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 
 
+def _setuptools_config() -> dict:
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+    return tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["tool"][
+        "setuptools"
+    ]
+
+
+def _files(folder: Path) -> list[Path]:
+    return sorted(f for f in folder.rglob("*") if f.is_file() and "__pycache__" not in f.parts)
+
+
+def test_pyproject_lists_every_package_and_model_folder():
+    cfg = _setuptools_config()
+    listed = cfg["packages"]
+    assert len(listed) == len(set(listed)), "a package is listed twice"
+    expected = {"envs._assets"}
+    for top in ("lmds", "envs"):
+        for f in _files(ROOT / top):
+            expected.add(".".join(f.parent.relative_to(ROOT).parts))
+    for f in _files(ROOT / "assets"):
+        expected.add(".".join(("envs._assets", *f.parent.relative_to(ROOT / "assets").parts)))
+    assert set(listed) == expected, "pyproject.toml [tool.setuptools] packages is out of date"
+    assert cfg["package-dir"] == {"envs._assets": "assets"}
+    patterns = [p.rsplit("/", 1)[-1] for p in cfg["package-data"]["envs._assets"]]
+    for f in _files(ROOT / "assets"):
+        assert any(fnmatch.fnmatch(f.name, p) for p in patterns), f"{f} would not ship"
+
+
 def _build_wheel(out: Path) -> Path:
     subprocess.run(
         [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(out), str(ROOT)],
@@ -26,11 +60,18 @@ def _build_wheel(out: Path) -> Path:
 
 @pytest.mark.slow
 def test_wheel_carries_the_models(tmp_path):
-    names = zipfile.ZipFile(_build_wheel(tmp_path)).namelist()
+    names = set(zipfile.ZipFile(_build_wheel(tmp_path)).namelist())
     for arm in ("wam", "kuka"):
         assert f"envs/_assets/{arm}/{arm}.xml" in names
         assert f"envs/_assets/{arm}/scene.xml" in names
     assert "envs/_lock/requirements.txt" in names
+    for f in _files(ROOT / "assets"):
+        assert f"envs/_assets/{f.relative_to(ROOT / 'assets').as_posix()}" in names
+    for top in ("lmds", "envs"):
+        for f in _files(ROOT / top):
+            if f.suffix == ".py":
+                assert f.relative_to(ROOT).as_posix() in names
+    assert not any(n.startswith("assets/") for n in names)  # only inside the package
 
 
 @pytest.mark.slow
