@@ -16,6 +16,7 @@ from lmds.exceptions import (
     ModelFormatError,
     UnknownLearnerError,
     UnknownNameError,
+    WorkerError,
 )
 from lmds.gpmds import GPMDS, Hyperparameters, ModulationParameters
 from lmds.rollout import RolloutResult, RolloutStatus, rollout
@@ -37,6 +38,7 @@ __all__ = [
     "RolloutStatus",
     "UnknownLearnerError",
     "UnknownNameError",
+    "WorkerError",
     "__version__",
     "ds_from_dict",
     "lasa",

@@ -14,7 +14,7 @@ sweeps of ``envs.sweep``):
 - :func:`interrupt_handlers` turns the first SIGINT or SIGTERM into :class:`Interrupted`
   in the main thread and ignores the ones that follow while the caller cleans up.
 
-Only the standard library is used.
+Only the standard library is used (and :mod:`lmds.exceptions` for the errors).
 """
 
 from __future__ import annotations
@@ -31,6 +31,8 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from typing import Any
+
+from lmds.exceptions import InvalidInputError, WorkerError
 
 __all__ = [
     "Interrupted",
@@ -213,9 +215,9 @@ class WorkerPool:
 
     def __init__(self, workers: int, timeout: float | None = None) -> None:
         if workers < 1:
-            raise ValueError(f"workers must be >= 1, got {workers}")
+            raise InvalidInputError(f"workers must be >= 1, got {workers}")
         if timeout is not None and not timeout > 0:
-            raise ValueError(f"timeout must be > 0 seconds or None, got {timeout}")
+            raise InvalidInputError(f"timeout must be > 0 seconds or None, got {timeout}")
         self._ctx = multiprocessing.get_context("spawn")
         self.timeout = timeout
         self._n = workers
@@ -315,8 +317,9 @@ def map_ordered(
 ) -> Iterator[tuple[int, Any]]:
     """``(index, fn(arg))`` in the order of ``args``, computed on ``workers`` processes.
 
-    The first exception raised by ``fn`` is raised here again (as a RuntimeError naming the
-    original type and message) after the pool is ended.
+    The first exception raised by ``fn`` is raised here again (as a
+    :class:`lmds.exceptions.WorkerError`, a ``RuntimeError``, naming the original type and
+    message) after the pool is ended.
     """
     buffered: dict[int, Any] = {}
     next_index = 0
@@ -324,7 +327,7 @@ def map_ordered(
         for out in pool.run(fn, args):
             if out.status != "ok":
                 rec = out.value
-                raise RuntimeError(
+                raise WorkerError(
                     f"{rec['type']}: {rec['message']}\n" + "\n".join(rec["traceback"])
                 )
             buffered[out.index] = out.value

@@ -1,7 +1,10 @@
 """Errors raised by the lmds library.
 
-Every error the library raises on bad input derives from :class:`LMDSError`, so
-callers can catch the library's errors in one place.
+Every error the library raises on purpose derives from :class:`LMDSError`, so callers
+can catch the library's errors in one place; where a builtin error is the natural one,
+the class derives from it too (:class:`InvalidInputError` is a ``ValueError``, ...).
+:class:`UnknownNameError` is also the base of ``envs.exceptions.UnknownNameError``:
+``except UnknownNameError`` catches an unknown name from either package.
 """
 
 from __future__ import annotations
@@ -16,7 +19,11 @@ class InvalidInputError(LMDSError, ValueError):
 
 
 class UnknownNameError(LMDSError, KeyError):
-    """A name (LASA shape, method, ...) is not one of the valid choices."""
+    """A name (LASA shape, learner, ...) is not one of the valid choices.
+
+    The one base of the unknown-name errors: ``envs.exceptions.UnknownNameError``
+    (tasks, arms, teacher profiles, ...) derives from it.
+    """
 
     def __str__(self) -> str:  # KeyError quotes its message; keep it readable.
         return str(self.args[0]) if self.args else ""
@@ -31,4 +38,10 @@ class UnknownLearnerError(UnknownNameError):
 
 
 class LearnerLoadError(LMDSError):
-    """A learner registered by a third-party distribution cannot be loaded or built."""
+    """A learner cannot be loaded or built: a third-party distribution's entry point
+    fails, or a learner's package is not installed."""
+
+
+class WorkerError(LMDSError, RuntimeError):
+    """A call run in a worker process raised; the message names the original error's
+    type and message, then its traceback."""

@@ -28,7 +28,7 @@ import numpy as np
 from lmds._model import OnOriginal
 from lmds._validation import as_point, as_points, positive_scalar
 from lmds.dynamics import DynamicalSystem
-from lmds.exceptions import InvalidInputError
+from lmds.exceptions import InvalidInputError, LearnerLoadError
 
 
 class GMRLearner(OnOriginal):
@@ -102,8 +102,8 @@ class GMRLearner(OnOriginal):
     def _fit(self) -> None:
         try:
             import gmr  # noqa: F401  (checked here, used in _em)
-        except ImportError as exc:  # an optional dependency
-            raise ImportError(
+        except ImportError as exc:  # a dependency, but absent after `pip install --no-deps`
+            raise LearnerLoadError(
                 "the gmr learner needs the 'gmr' package (PyPI gmr>=2.0,<3): pip install gmr"
             ) from exc
 

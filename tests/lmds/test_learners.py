@@ -1,4 +1,5 @@
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -129,6 +130,15 @@ def test_none_is_the_original_ds(trained):
     X = np.random.default_rng(0).normal(size=(20, 2))
     np.testing.assert_array_equal(m.velocity_batch(X), f.velocity_batch(X))
     assert kept == [0, 0] and m.n_points == 0
+
+
+def test_gmr_without_its_package_is_a_learner_load_error(demos, monkeypatch):
+    m = make("gmr", _original(), n_components=2)
+    monkeypatch.setitem(sys.modules, "gmr", None)  # `import gmr` raises ImportError
+    Xd, Vd = demos[0]
+    with pytest.raises(LearnerLoadError, match="needs the 'gmr' package") as info:
+        m.add_demonstration(Xd[:20], Vd[:20])
+    assert isinstance(info.value.__cause__, ImportError)
 
 
 def test_gmr_is_deterministic_given_its_seed(demos):

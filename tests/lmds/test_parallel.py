@@ -13,6 +13,7 @@ import time
 import pytest
 
 from lmds._parallel import Interrupted, WorkerPool, error_record, interrupt_handlers, map_ordered
+from lmds.exceptions import InvalidInputError, WorkerError
 
 
 def _alive(pid: int) -> bool:
@@ -25,8 +26,16 @@ def _alive(pid: int) -> bool:
 
 def test_map_ordered_keeps_the_order_and_reports_errors():
     assert [v for _, v in map_ordered(math.sqrt, [9.0, 4.0, 1.0, 16.0], 2)] == [3, 2, 1, 4]
-    with pytest.raises(RuntimeError, match="ValueError: math domain error"):
+    with pytest.raises(RuntimeError, match="ValueError: math domain error") as info:
         list(map_ordered(math.sqrt, [1.0, -1.0], 2))
+    assert isinstance(info.value, WorkerError)  # the library's error, still a RuntimeError
+
+
+def test_pool_arguments_are_checked():
+    with pytest.raises(InvalidInputError, match="workers must be >= 1"):
+        WorkerPool(0)
+    with pytest.raises(InvalidInputError, match="timeout must be > 0"):
+        WorkerPool(1, timeout=0.0)
 
 
 def test_errors_come_back_as_records_and_the_pool_goes_on():
