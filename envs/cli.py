@@ -418,16 +418,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     130 when interrupted.
     """
     from envs.exceptions import ConfigError, EnvsError
-    from envs.exceptions import UnknownNameError as EnvsUnknownName
     from lmds._parallel import Interrupted, interrupt_handlers
-    from lmds.exceptions import InvalidInputError, LearnerLoadError, LMDSError, ModelFormatError
-    from lmds.exceptions import UnknownNameError as LmdsUnknownName
+    from lmds.exceptions import (
+        InvalidInputError,
+        LearnerLoadError,
+        LMDSError,
+        ModelFormatError,
+        UnknownNameError,  # envs's (tasks, arms, ...) and UnknownLearnerError too
+    )
 
     bad_input = (
         ConfigError,
-        EnvsUnknownName,
         InvalidInputError,
-        LmdsUnknownName,  # UnknownLearnerError too
+        UnknownNameError,
         LearnerLoadError,
         ModelFormatError,
     )

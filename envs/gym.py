@@ -39,6 +39,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from envs.exceptions import ConfigError, InvalidCommandError, StateError
 from envs.tasks.registry import all_names, make_task
 
 __all__ = ["ENV_IDS", "LmdsBenchEnv", "env_id", "register_all"]
@@ -117,9 +118,8 @@ class LmdsBenchEnv(gymnasium.Env):
         """Start an episode; see the module docstring for ``seed`` and ``options``.
 
         Raises:
-            ValueError: an unknown option.
-            envs.exceptions.ConfigError: ``options["start"]`` is unreachable or inside an
-                obstacle.
+            envs.exceptions.ConfigError: an unknown option, or ``options["start"]`` is
+                unreachable or inside an obstacle (a ``ValueError``).
         """
         super().reset(seed=seed)
         if seed is not None:  # a new seed begins a new run: the task's schedule too
@@ -130,7 +130,7 @@ class LmdsBenchEnv(gymnasium.Env):
         options = dict(options or {})
         start = options.pop("start", None)
         if options:
-            raise ValueError(f"unknown reset options {sorted(options)}; valid: ['start']")
+            raise ConfigError(f"unknown reset options {sorted(options)}; valid: ['start']")
         env = self._env
         env.teacher = self._teacher if self._teacher.enabled else None
         ts = env.reset(None if start is None else np.asarray(start, dtype=float))
@@ -142,14 +142,12 @@ class LmdsBenchEnv(gymnasium.Env):
         Raises:
             envs.exceptions.InvalidCommandError: the action is not 3 finite numbers
                 within the task's bounds.
-            envs.exceptions.EnvsError: ``step`` before ``reset``, or after the episode
+            envs.exceptions.StateError: ``step`` before ``reset``, or after the episode
                 ended (call ``reset``).
         """
-        from envs.exceptions import EnvsError, InvalidCommandError
-
         env = self._env
         if env.done:
-            raise EnvsError("the episode has ended (or not started): call reset() first")
+            raise StateError("the episode has ended (or not started): call reset() first")
         a = np.asarray(action, dtype=float)
         if a.shape != (3,) or not np.isfinite(a).all():
             raise InvalidCommandError(f"action must be 3 finite numbers [m/s], got {action!r}")

@@ -23,6 +23,8 @@ from dataclasses import dataclass
 from importlib import metadata, resources
 from pathlib import Path
 
+from envs.exceptions import EnvsError
+
 __all__ = [
     "MEASURED_PYTHON",
     "LockEntry",
@@ -44,7 +46,7 @@ MEASURED_PYTHON = "3.11"
 _PIN = re.compile(r"^([A-Za-z0-9][A-Za-z0-9._-]*)==([^\s;]+)\s*(?:;\s*(.+))?$")
 
 
-class LockError(ValueError):
+class LockError(EnvsError, ValueError):
     """The lock file cannot be read or has a line that is not ``name==version [; marker]``."""
 
 

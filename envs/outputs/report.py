@@ -268,7 +268,8 @@ def make_report(
         The path of ``report.md``.
 
     Raises:
-        FileNotFoundError: ``results_dir`` is not a folder.
+        envs.exceptions.NotFoundError: ``results_dir`` is not a folder (a
+            ``FileNotFoundError``).
     """
     root = Path(results_dir)
     out = root / "report" if out_dir is None else Path(out_dir)

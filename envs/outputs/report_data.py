@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from envs.exceptions import NotFoundError
+
 __all__ = ["Report", "load_results"]
 
 _ERROR_KEYS = (
@@ -64,11 +66,11 @@ def load_results(results_dir: str | os.PathLike[str]) -> Report:
         The runs, LASA documents and skipped files.
 
     Raises:
-        FileNotFoundError: ``results_dir`` is not a folder.
+        NotFoundError: ``results_dir`` is not a folder (a ``FileNotFoundError``).
     """
     root = Path(results_dir)
     if not root.is_dir():
-        raise FileNotFoundError(f"results folder {root} does not exist")
+        raise NotFoundError(f"results folder {root} does not exist")
     report = Report()
     seen: dict[str, str] = {}
 

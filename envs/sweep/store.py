@@ -22,6 +22,7 @@ import re
 from pathlib import Path
 from typing import Any
 
+from envs.exceptions import ConfigError
 from envs.outputs.results import check_writable_dir, write_json_atomic
 from envs.sweep.spec import Job
 from envs.versions import versions
@@ -111,9 +112,12 @@ class Store:
             status: ``ok`` (``value`` is the result document), ``error`` or ``timeout``
                 (``value`` is the error record: type, message, traceback).
             wall_s: wall time of the run as seen by the driver [s].
+
+        Raises:
+            ConfigError: ``status`` is not one of :data:`STATUSES` (a ``ValueError``).
         """
         if status not in STATUSES:
-            raise ValueError(f"status must be one of {STATUSES}, got {status!r}")
+            raise ConfigError(f"status must be one of {STATUSES}, got {status!r}")
         if status == "ok":
             doc = {**value, "run_key": key, "run_status": "ok"}
         else:

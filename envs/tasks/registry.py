@@ -30,12 +30,12 @@ def register(name: str) -> Callable[[type], type]:
     """Class decorator: register a :class:`envs.tasks.base.Task` under ``name``.
 
     Raises:
-        ValueError: ``name`` is already registered.
+        ConfigError: ``name`` is already registered (a ``ValueError``).
     """
 
     def decorator(cls: type) -> type:
         if name in _TASKS:
-            raise ValueError(f"task {name!r} is already registered (by {_TASKS[name].__name__})")
+            raise ConfigError(f"task {name!r} is already registered (by {_TASKS[name].__name__})")
         cls.name = name  # type: ignore[attr-defined]
         _TASKS[name] = cls
         return cls

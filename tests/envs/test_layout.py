@@ -96,7 +96,7 @@ def test_no_class_is_over_300_lines(path):
 def test_layers_import_only_from_below(path):
     me = _module_name(path)
     mine = _layer(me)
-    if mine is None:  # envs/__init__, exceptions, versions, provenance, gym
+    if mine is None:  # envs/__init__, exceptions, _unknown_name, versions, provenance, gym
         return
     for name in _imports(path):
         other = _layer(name)

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from envs.exceptions import ConfigError, StateError
 from envs.outputs.rerun.blueprint import task_blueprint
 from envs.outputs.rerun.field import FieldLogger, field_skipped
 from envs.outputs.rerun.geometry import SceneGeometry, log_task_geometry
@@ -67,7 +68,7 @@ class RerunHook:
         flush_rows: logged steps buffered before they are sent to the file.
 
     Raises:
-        ValueError: an argument is out of range.
+        ConfigError: an argument is out of range (a ``ValueError``).
     """
 
     def __init__(
@@ -84,17 +85,17 @@ class RerunHook:
         trail_points: int = 300,
     ) -> None:
         if int(every) < 1:
-            raise ValueError(f"every must be >= 1, got {every}")
+            raise ConfigError(f"every must be >= 1, got {every}")
         if int(field_grid) < 2:
-            raise ValueError(f"field_grid must be >= 2, got {field_grid}")
+            raise ConfigError(f"field_grid must be >= 2, got {field_grid}")
         if int(streamlines) < 0 or int(max_spheres) < 0:
-            raise ValueError("streamlines and max_spheres must be >= 0")
+            raise ConfigError("streamlines and max_spheres must be >= 0")
         if slice_axis is not None and slice_axis not in (0, 1, 2):
-            raise ValueError(f"slice_axis must be 0, 1, 2 or None, got {slice_axis}")
+            raise ConfigError(f"slice_axis must be 0, 1, 2 or None, got {slice_axis}")
         if int(flush_rows) < 1:
-            raise ValueError(f"flush_rows must be >= 1, got {flush_rows}")
+            raise ConfigError(f"flush_rows must be >= 1, got {flush_rows}")
         if int(trail_every) < 1 or int(trail_points) < 2:
-            raise ValueError("trail_every must be >= 1 and trail_points >= 2")
+            raise ConfigError("trail_every must be >= 1 and trail_points >= 2")
         self.trail_every = int(trail_every)
         self.trail_points = int(trail_points)
         self.path = Path(path)
@@ -124,13 +125,13 @@ class RerunHook:
     def rec(self) -> rr.RecordingStream:
         """The recording stream (after :meth:`run_start`)."""
         if self._file is None or not self._file.open:
-            raise RuntimeError("RerunHook: run_start() has not been called or the file is closed")
+            raise StateError("RerunHook: run_start() has not been called or the file is closed")
         return self._file.rec
 
     def close(self) -> Path:
         """Write the pending data and rename the file onto :attr:`path`; returns the path."""
         if self._file is None:
-            raise RuntimeError("RerunHook.close(): nothing recorded (run_start was not called)")
+            raise StateError("RerunHook.close(): nothing recorded (run_start was not called)")
         if self._buf is not None:
             self._flush()
         return self._file.commit()
@@ -177,7 +178,7 @@ class RerunHook:
         import rerun as rr
 
         if self._file is not None:
-            raise RuntimeError("RerunHook.run_start() called twice; use one hook per run")
+            raise StateError("RerunHook.run_start() called twice; use one hook per run")
         self._file = AtomicRecording(self.path, f"{task} / {arm}")
         rec = self.rec
         normal = _plane_normal(info)
@@ -244,7 +245,7 @@ class RerunHook:
                 self._log_trail(t)
         buf = self._buf
         if buf is None:
-            raise RuntimeError("RerunHook.step() before run_start()")
+            raise StateError("RerunHook.step() before run_start()")
         i = buf.n
         buf.t[i] = t
         buf.episode[i] = self._episode

@@ -18,6 +18,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from envs.exceptions import StateError
+
 if TYPE_CHECKING:
     import rerun as rr
 
@@ -76,7 +78,7 @@ class AtomicRecording:
     def commit(self) -> Path:
         """Flush, close the file and rename it onto the target path."""
         if not self._finalizer.alive:
-            raise RuntimeError(f"recording {self.path} was already closed")
+            raise StateError(f"recording {self.path} was already closed")
         self._finalizer.detach()
         try:
             self.rec.flush()
