@@ -18,8 +18,10 @@ measurement"``: one full-settings case per task and teacher, on the task's defau
 0-1 (reach-obstacle-v2 with the perfect and none teachers: 0-9), their thresholds from the
 10-seed measurement (each seed's run is deterministic). Cases with ``"tier":
 "measurement"`` (also slow) run only with ``-m measurement`` (not in CI): the v2 tasks'
-thresholds over their 10 measured seeds, and the full-settings cases of the other arm
-(their ids end with the seeds when there are fewer than 10). To re-measure the rates
+thresholds over their 10 measured seeds, the full-settings cases of the other arm, and the
+fast-settings cases of reach-obstacle-v1 and lasa-arm-v1, whose seed 0 the fast reference
+runs pin exactly (their ids end with the seeds when there are fewer than 10). The fast
+cases (no ``slow``) are polish-v1's and the v2 tasks'. To re-measure the rates
 after a deliberate change: ``python tests/envs/test_regression.py [--all]`` rewrites the
 ``measured`` entries (thresholds are edited by hand).
 """
