@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from envs.exceptions import NotFoundError
+
 __all__ = ["assets_dir"]
 
 _ENVS = Path(__file__).resolve().parents[1]  # the envs package
@@ -17,12 +19,12 @@ def assets_dir() -> Path:
     the repository.
 
     Raises:
-        FileNotFoundError: neither folder exists (a broken installation).
+        NotFoundError: neither folder exists (a broken installation).
     """
     for candidate in (_ENVS / "_assets", _ENVS.parent / "assets"):
         if candidate.is_dir():
             return candidate
-    raise FileNotFoundError(
+    raise NotFoundError(
         f"the MJCF models are missing: looked in {_ENVS / '_assets'} (installed wheel) and "
         f"{_ENVS.parent / 'assets'} (checkout); reinstall lmds-bench"
     )

@@ -65,7 +65,7 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from envs.exceptions import ConfigError, InvalidCommandError
+from envs.exceptions import ConfigError, InvalidCommandError, StateError
 from envs.robot import _step_kernels as _kernels
 from envs.robot.actuation import JointActuation
 from envs.robot.binding import bind_arm, geom_ids, resolve_home, scene_arguments
@@ -364,14 +364,14 @@ class CartesianVelocityController:
 
         Raises:
             InvalidCommandError: A command is not a finite array of shape (3,).
-            RuntimeError: :meth:`reset` was not called first.
+            StateError: :meth:`reset` was not called first.
         """
         v = _command(linear_velocity)
         w = None
         if angular_velocity is not None:
             w = _check_vector(angular_velocity, "angular_velocity")
         if not self._reset_done:
-            raise RuntimeError("call reset() before step()")
+            raise StateError("call reset() before step()")
         cfg, dt = self.config, self._dt
         pose, joints = self._pose, self._joints
         model, data = self.model, self.data

@@ -45,9 +45,6 @@ ALLOWED_RAISES = {
     ("envs/sweep/backends.py", "NotImplementedError"),
     # caught on the next lines and raised again as ModelFormatError
     ("lmds/_gpmds_io.py", "ValueError"),
-    # envs/robot is being changed elsewhere: to become StateError and NotFoundError
-    ("envs/robot/controller.py", "RuntimeError"),
-    ("envs/robot/assets.py", "FileNotFoundError"),
 }
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import envs.robot.ik as ik_module
-from envs.exceptions import ConfigError, InvalidCommandError, UnknownNameError
+from envs.exceptions import ConfigError, InvalidCommandError, StateError, UnknownNameError
 from envs.robot.arms import ARMS, arm_spec, pinocchio_model
 from envs.robot.controller import (
     MODES,
@@ -279,7 +279,7 @@ def test_construction_errors():
             model, data, **kwargs, config=ControllerConfig(control_dt=0.003)
         )
     ctrl = CartesianVelocityController(model, data, **kwargs)
-    with pytest.raises(RuntimeError, match="reset"):
+    with pytest.raises(StateError, match="reset"):
         ctrl.step(np.zeros(3))
 
 
