@@ -5,7 +5,6 @@ where it matters (a dead pid, racing takers)."""
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import json
 import os
@@ -16,6 +15,7 @@ import time
 from pathlib import Path
 
 import pytest
+from sweep_mounts import remount, tmpfs
 
 from envs.exceptions import ConfigError, StoreError
 from envs.sweep.backends import LocalBackend
@@ -296,38 +296,8 @@ def test_the_store_is_checked_again_right_after_a_claim(tmp_path):
     assert _leftovers(tmp_path) == []
 
 
-@contextlib.contextmanager
-def _tmpfs(folder: Path, options: str):
-    """A real tmpfs mounted on ``folder`` (skips the test when mounting is not allowed)."""
-    folder.mkdir(parents=True, exist_ok=True)
-    res = subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(folder)],
-        capture_output=True,
-        text=True,
-    )
-    if res.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here (needs root): {res.stderr.strip()}")
-    try:
-        yield folder
-    finally:
-        if subprocess.run(["umount", str(folder)], capture_output=True).returncode != 0:
-            subprocess.run(["umount", "-l", str(folder)], capture_output=True)
-
-
-def _remount(folder: Path, options: str) -> None:
-    """Remount (retrying while a file is open for writing: EBUSY for ``ro``)."""
-    for _ in range(100):
-        res = subprocess.run(
-            ["mount", "-o", f"remount,{options}", str(folder)], capture_output=True, text=True
-        )
-        if res.returncode == 0:
-            return
-        time.sleep(0.05)
-    raise AssertionError(f"cannot remount {folder} {options}: {res.stderr}")
-
-
 def test_a_full_disk_mid_sweep_is_a_store_error_and_leaves_nothing_half_written(tmp_path):
-    with _tmpfs(tmp_path / "full", "size=12k") as folder:  # 3 pages of 4 KiB
+    with tmpfs(tmp_path / "full", "size=12k") as folder:  # 3 pages of 4 KiB
         store = Store(folder)
         jobs = _jobs(6, sleep_s=0.0)
         with pytest.raises(StoreError, match=r"No space left on device \(ENOSPC\)") as info:
@@ -339,19 +309,19 @@ def test_a_full_disk_mid_sweep_is_a_store_error_and_leaves_nothing_half_written(
         assert sorted(p.name for p in folder.iterdir()) == sorted(
             store.path(j, run_key(j)).name for j in jobs[: len(stored)]
         )
-        _remount(folder, "size=1m")
+        remount(folder, "size=1m")
         again = run_sweep(jobs, store, LocalBackend(1), fn=trivial, progress=False)
         assert (again.skipped, again.done) == (len(stored), 6 - len(stored))
 
 
 def test_a_read_only_store_is_refused_before_any_run(tmp_path):
-    with _tmpfs(tmp_path / "ro", "ro,size=1m") as folder:
+    with tmpfs(tmp_path / "ro", "ro,size=1m") as folder:
         with pytest.raises(ConfigError, match="is not writable: Read-only file system"):
             run_sweep(_jobs(2), Store(folder), LocalBackend(1), fn=trivial, progress=False)
 
 
 def test_a_store_turned_read_only_mid_sweep_is_a_store_error(tmp_path):
-    with _tmpfs(tmp_path / "rw", "size=1m") as folder:
+    with tmpfs(tmp_path / "rw", "size=1m") as folder:
         store = Store(folder)
         jobs = _jobs(6, sleep_s=0.5)
         errors: list[BaseException] = []
@@ -369,14 +339,14 @@ def test_a_store_turned_read_only_mid_sweep_is_a_store_error(tmp_path):
             if list(folder.glob("*.json")) and list(folder.glob("*.claim")):
                 break
             time.sleep(0.02)
-        _remount(folder, "ro")
+        remount(folder, "ro")
         t.join(timeout=60)
         assert len(errors) == 1 and isinstance(errors[0], StoreError), errors
         message = str(errors[0])
         assert "Read-only file system (EROFS)" in message
         assert "1 claim file(s) could not be removed" in message  # the run in flight
         assert not list(folder.glob("*.tmp")) and not list(folder.glob(".*"))
-        _remount(folder, "rw")
+        remount(folder, "rw")
         # the claim left behind is this process's (alive): taken over once stale
         again = run_sweep(
             jobs, store, LocalBackend(1), fn=trivial, progress=False, stale_claim_s=1.0

@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 import pytest
+from sweep_mounts import remount, tmpfs
 
 from envs.cli import main
 
@@ -173,34 +174,6 @@ def test_a_driver_killed_by_sigkill_leaves_its_claimed_runs_to_the_other(tmp_pat
             assert waited < stale
 
 
-@contextlib.contextmanager
-def _tmpfs(folder: Path, options: str):
-    folder.mkdir(parents=True, exist_ok=True)
-    res = subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(folder)],
-        capture_output=True,
-        text=True,
-    )
-    if res.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here (needs root): {res.stderr.strip()}")
-    try:
-        yield folder
-    finally:
-        if subprocess.run(["umount", str(folder)], capture_output=True).returncode != 0:
-            subprocess.run(["umount", "-l", str(folder)], capture_output=True)
-
-
-def _remount(folder: Path, options: str) -> None:
-    for _ in range(200):  # ro: EBUSY while a file is open for writing (a heartbeat)
-        res = subprocess.run(
-            ["mount", "-o", f"remount,{options}", str(folder)], capture_output=True, text=True
-        )
-        if res.returncode == 0:
-            return
-        time.sleep(0.05)
-    raise AssertionError(f"cannot remount {folder} {options}: {res.stderr}")
-
-
 def _resume(err: str, cwd: Path) -> subprocess.CompletedProcess:
     """Run the command the error line says resumes (``lmds-bench`` as this venv's)."""
     line = err.strip().splitlines()[-1]
@@ -227,7 +200,7 @@ def _one_error_line(err: str, store: Path) -> str:
 @pytest.mark.slow
 def test_a_full_disk_mid_sweep_ends_with_one_line_and_the_command_that_resumes(tmp_path):
     spec = _spec(tmp_path)
-    with _tmpfs(tmp_path / "store", "size=12k") as store:  # two claims, then no room
+    with tmpfs(tmp_path / "store", "size=12k") as store:  # two claims, then no room
         proc = subprocess.run(
             [sys.executable, "-m", "envs.cli", "sweep", str(spec), "--out", str(store)],
             cwd=tmp_path,
@@ -240,7 +213,7 @@ def test_a_full_disk_mid_sweep_ends_with_one_line_and_the_command_that_resumes(t
         line = _one_error_line(proc.stderr, store)
         assert "No space left on device (ENOSPC)" in line and f"{store}/" in line
         assert os.listdir(store) == []  # no record half-written, no claim left
-        _remount(store, "size=2m")
+        remount(store, "size=2m")
         again = _resume(proc.stderr, tmp_path)
         assert again.returncode == 0, again.stderr
         assert "8 run(s) in the store, 0 failed" in again.stdout
@@ -250,12 +223,12 @@ def test_a_full_disk_mid_sweep_ends_with_one_line_and_the_command_that_resumes(t
 @pytest.mark.slow
 def test_a_store_turned_read_only_mid_sweep_ends_with_one_line_and_resumes_at_once(tmp_path):
     spec = _spec(tmp_path, time_limit=2.0)
-    with _tmpfs(tmp_path / "store", "size=2m") as store:
+    with tmpfs(tmp_path / "store", "size=2m") as store:
         proc = _start(["sweep", str(spec), "--out", str(store)], tmp_path)
         try:
             recorded = lambda: list(store.glob("*.json")) and list(store.glob("*.claim"))  # noqa: E731
             assert _wait_for(recorded, 300), "no run was recorded"
-            _remount(store, "ro")
+            remount(store, "ro")
             _, err = proc.communicate(timeout=300)
         finally:
             _stop(proc)
@@ -265,7 +238,7 @@ def test_a_store_turned_read_only_mid_sweep_ends_with_one_line_and_resumes_at_on
         stored = len(list(store.glob("*.json")))
         assert f"{stored} of 8 run(s) stored" in line
         assert not list(store.glob(".*"))  # no temporary file
-        _remount(store, "rw")
+        remount(store, "rw")
         # the claims the driver could not remove are a dead driver's on this machine:
         # the resumed sweep takes them at once, as a single driver resumes today
         again = _resume(err, tmp_path)
