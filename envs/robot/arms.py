@@ -1,7 +1,7 @@
 """The two 7-DoF arms of the suite: their specs and their pinocchio models.
 
 The MJCF files live in ``assets/<arm>/`` (``<arm>.xml`` the arm alone, ``scene.xml`` the arm on
-a table); their numbers and sources are in each folder's README and in ``ARMS.md``.
+a table); their numbers and sources are in each folder's README and in ``docs/arms.md``.
 
 pinocchio reads the same MJCF (``pinocchio.buildModelFromMJCF``) but ignores the pose of the
 file's root body (the base body ``link0``): every placement comes out relative to that body.
@@ -144,7 +144,7 @@ _JOINTS = tuple(f"joint{i}" for i in range(1, 8))
 _ACTUATORS = tuple(f"actuator{i}" for i in range(1, 8))
 _DEG = np.pi / 180.0
 
-# Numbers from ARMS.md (the README of each assets/ folder says where they come from).
+# Published numbers (docs/arms.md; the README of each assets/ folder says where they come from).
 _SPECS = {
     "wam": dict(
         home_q=(0.0, 0.9, 0.0, 2.0, 0.0, 0.4, 0.0),
@@ -157,7 +157,7 @@ _SPECS = {
             (-1.6, 1.6),
             (-3.0, 3.0),
         ),
-        # Not published in ARMS.md: a conservative 2 rad/s on every joint (assets/wam/README.md).
+        # Not in the WAM's source (docs/arms.md#wam-like): a conservative 2 rad/s on every joint.
         velocity_limits=(2.0,) * 7,
     ),
     "kuka": dict(

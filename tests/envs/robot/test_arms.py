@@ -1,4 +1,4 @@
-"""The arm models: names, published kinematics and limits (ARMS.md), home pose, stepping."""
+"""The arm models: names, published kinematics and limits (docs/arms.md), home pose, stepping."""
 
 from __future__ import annotations
 
