@@ -4,7 +4,7 @@ The original DS is linear to the spot (``tool_offset`` above the surface). The t
 intent is an ellipse around the spot in the plane ``tool_offset`` above the surface,
 travelled at ``teacher_speed``; it judges the motion only from ``engage_time`` on (the
 approach from above is free). A demonstrated cycle
-that encircles the attractor becomes a limit cycle of the reshaped DS (LMDS.md §1).
+that encircles the attractor becomes a limit cycle of the reshaped DS (docs/method.md#guarantees).
 
 Success: after ``transient_time``, ``n_cycles`` consecutive cycles (phase about the spot
 advancing by 2 pi in the pattern's direction) each staying within ``cycle_tolerance`` of

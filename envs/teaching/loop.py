@@ -1,6 +1,6 @@
 """The incremental-learning loop: teacher-corrected episodes, then a held-out evaluation.
 
-:func:`run_task` runs one task on one arm with one seed (LMDS.md §4):
+:func:`run_task` runs one task on one arm with one seed (docs/method.md#the-loop):
 
 1. The policy starts as the learner (GP-MDS by default; any name of
    :func:`lmds.learners.names`) on the task's original DS (for ``lasa-arm-v1``: the
@@ -190,7 +190,7 @@ def converged_episode(summary: dict[str, Any]) -> bool:
 
 
 def _capped(v: np.ndarray, vmax: float) -> np.ndarray:
-    """The task's speed cap for every learner, keeping the direction (LMDS.md 3.5).
+    """The task's speed cap for every learner, keeping the direction (docs/method.md#speed-cap).
 
     GP-MDS caps its own output at the same ``max_speed``; the margin keeps its already
     capped velocities untouched to the last bit. Learners without a cap (gmr,

@@ -37,7 +37,7 @@ def test_identity_near_the_attractor_in_the_learned_field(cshape):
 
 @pytest.mark.slow  # 15-20 s; the fast set checks unwrap_from_end and the argument cheaply
 def test_end_anchored_unwrapping_is_what_makes_leaf_1_work():
-    """Forward unwrapping puts demos on different 2 pi branches (LMDS.md §2)."""
+    """Forward unwrapping puts demos on different 2 pi branches (docs/method.md#unwrapping)."""
     from lmds import GPMDS, LinearDS, lasa, rollout
 
     train = lasa.load("Leaf_1").training_data()
