@@ -28,6 +28,8 @@ sys.path.insert(0, str(REPO))
 
 from lmds import lasa  # noqa: E402
 
+# The plan files are not distributed with the repository: only CI places them beside the
+# checkout (this default); elsewhere pass --plans, or the script stops with "not found".
 DEFAULT_PLANS = REPO.parent / "shared" / "lasa-rollouts-v4"
 DEFAULT_OUT = REPO / "tests" / "lmds" / "lasa_fingerprints.json"
 POSITION_TOL = 1e-12
