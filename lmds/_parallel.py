@@ -41,6 +41,7 @@ __all__ = [
     "error_record",
     "interrupt_handlers",
     "map_ordered",
+    "raise_pending_interrupt",
     "worker_init",
 ]
 
@@ -132,6 +133,7 @@ def interrupt_handlers(signals: Sequence[int] = (signal.SIGINT, signal.SIGTERM))
     def handler(signum: int, _frame: Any) -> None:
         for s in signals:  # a second Ctrl-C must not break the clean-up
             signal.signal(s, signal.SIG_IGN)
+        _PENDING.append(signum)  # in case the raise below is swallowed
         raise Interrupted(signum)
 
     for s in signals:
@@ -139,8 +141,25 @@ def interrupt_handlers(signals: Sequence[int] = (signal.SIGINT, signal.SIGTERM))
     try:
         yield
     finally:
+        _PENDING.clear()
         for s, h in previous.items():
             signal.signal(s, h)
+
+
+_PENDING: list[int] = []
+"""Signals :func:`interrupt_handlers` has received; cleared when its block ends."""
+
+
+def raise_pending_interrupt() -> None:
+    """Raise :class:`Interrupted` if a signal arrived whose exception was swallowed.
+
+    Python runs a signal handler at the next safe point of the main thread, which may be
+    inside a finalizer (``__del__``): there the handler's exception is printed as
+    "Exception ignored" and lost (numba's compiler runs many finalizers). Long loops call
+    this at each step, so such a stop request still takes effect.
+    """
+    if _PENDING:
+        raise Interrupted(_PENDING[0])
 
 
 def _serve(conn: Connection, parent_pid: int) -> None:

@@ -18,6 +18,22 @@ fi
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .
 export MUJOCO_GL=${MUJOCO_GL:-disable}  # nothing renders; no OpenGL needed
+# Compile the control step's numba kernels once, here, into their on-disk cache (about
+# 30 s in a fresh checkout, 2 s after): otherwise every test process compiles them again,
+# and a signal a test sends meanwhile can be lost inside the compiler.
+.venv/bin/python - <<'PY'
+import numpy as np
+
+from envs.tasks.env import TaskEnv
+from envs.tasks.polish import _min_sqdist_2d
+from envs.tasks.registry import make_task
+
+for mode in ("position", "torque"):
+    env = TaskEnv(make_task("reach-obstacle-v1", "wam", {"control_mode": mode}, 0), seed=0)
+    env.reset(np.asarray(env.task.eval_starts()[0]))
+    env.step(np.zeros(3))
+_min_sqdist_2d(np.zeros((1, 2)), 0.0, 0.0)
+PY
 workers=(-n "${TEST_WORKERS:-2}" --dist worksteal)
 for arg in "$@"; do
   case $arg in

@@ -25,6 +25,7 @@ from envs.robot.controller import CartesianVelocityController, ControllerConfig
 from envs.robot.obstacle_limit import ClearanceQuery
 from envs.robot.scene import build_scene, compile_scene
 from envs.tasks.base import MAX_ACTION, Intent, StepInfo, Task, TaskConfig, Tracker
+from lmds._parallel import raise_pending_interrupt
 
 __all__ = [
     "TaskEnv",
@@ -373,6 +374,7 @@ class TaskEnv(dm_env.Environment):
         ctrl = self.controller
         tol = 5e-4 if final else 5e-3
         for _ in range(int(6.0 / self._dt)):
+            raise_pending_interrupt()  # a Ctrl-C whose exception a finalizer swallowed
             e = target - ctrl.ee_position
             dist = math.sqrt(float(e @ e))
             if dist < tol:

@@ -37,6 +37,7 @@ from envs.tasks.registry import make_task
 from envs.teaching.hooks import NullHook, RunHook, StepRecord, modulation
 from envs.teaching.teacher import ScriptedTeacher
 from envs.versions import versions
+from lmds._parallel import raise_pending_interrupt
 
 __all__ = ["SOLVED_EVALUATION_RATE", "converged_episode", "run_task"]
 
@@ -103,6 +104,7 @@ class _Run:
         err_sum = 0.0
         err_max = 0.0
         while not ts.last():
+            raise_pending_interrupt()  # a Ctrl-C whose exception a finalizer swallowed
             x = ts.observation["ee_position"]
             q0 = time.perf_counter()
             v = _capped(policy.velocity(x), vmax)

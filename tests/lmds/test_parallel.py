@@ -113,3 +113,27 @@ def test_workers_ignore_sigint_and_die_with_a_killed_parent():
     finally:
         proc.kill()
         proc.wait()
+
+
+def test_an_interrupt_swallowed_by_a_finalizer_is_raised_at_the_next_check():
+    """A signal handled inside ``__del__`` loses its exception ("Exception ignored");
+    :func:`raise_pending_interrupt` raises it at the next check, and nothing is pending
+    once the handlers' block has ended."""
+    import gc
+    import signal as _signal
+
+    from lmds._parallel import Interrupted, interrupt_handlers, raise_pending_interrupt
+
+    class Swallows:
+        def __del__(self):
+            _signal.raise_signal(_signal.SIGTERM)
+
+    with interrupt_handlers():
+        raise_pending_interrupt()  # nothing pending: no error
+        obj = Swallows()
+        del obj
+        gc.collect()
+        with pytest.raises(Interrupted) as info:
+            raise_pending_interrupt()
+        assert info.value.signum == _signal.SIGTERM
+    raise_pending_interrupt()  # cleared with the block
