@@ -112,7 +112,6 @@ class DifferentialIK:
             self._limits.append(self.collision_limit)
 
         nv = model.nv
-        self._nv = nv
         self._vmax_dt = vmax * self._dt
         arm_lower = self.config_limit.lower[self._qadr]
         arm_upper = self.config_limit.upper[self._qadr]
@@ -121,28 +120,17 @@ class DifferentialIK:
         arm_upper[unlimited] = np.inf
         self.q_lower = arm_lower
         self.q_upper = arm_upper
-        # Scratch buffers for the box backend.
-        self._H = np.empty((nv, nv))
-        self._c = np.empty(nv)
+        # The mink backend's joint bounds on dq (for its limit-active flag): views into
+        # _lo / _hi when the arm dofs are contiguous.
         self._lohi = np.zeros((2, nv))
         self._lo = self._lohi[0]
         self._hi = self._lohi[1]
-        self._no_rows = np.zeros((0, nv))
-        self._sense = np.zeros(nv, dtype=c_int)
         self._dq = np.zeros(nv)
         self._damping = 1e-12  # mink.solve_ik's default Levenberg-Marquardt damping
-        self._posture_diag = np.zeros(nv)
         self._frozen = np.ones(nv, dtype=bool)
         self._frozen[self._vadr] = False
-        self._any_frozen = bool(self._frozen.any())
-        self._posture_diag[:] = 1.0  # frozen dofs: any positive curvature (dq = 0 there)
-        self._posture_diag[self._vadr] = cfg.posture_cost**2
         self._posture_c_scale = cfg.posture_cost**2 * self.posture_task.gain
-        self._eye = np.eye(nv)
-        self._mu_eye = np.empty((nv, nv))
-        self._posture_hessian = np.diag(self._posture_diag + self._damping)
         self._posture_target_arm = np.asarray(home_q, dtype=float).copy()
-        # Joint bounds on dq: views into _lo / _hi when the arm dofs are contiguous.
         self._bounds_copy = not isinstance(self._vi, slice)
         self._bounds_arm = np.zeros((2, n)) if self._bounds_copy else self._lohi[:, self._vi]
         self._lo_arm = self._bounds_arm[0]
@@ -152,7 +140,6 @@ class DifferentialIK:
         self._bounds_ceil = np.stack([np.full(n, np.inf), self._vmax_dt])
         self._near_offset = np.array([[1e-9], [-1e-9]])
         self._bounds_near = np.zeros((2, n))
-        self._perr = np.empty(n)
         # The compiled box backend works on the arm dofs only (the other dofs stay put).
         self._n = n
         self._vi_arr = np.asarray(vadr, dtype=np.int64)
