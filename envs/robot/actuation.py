@@ -72,7 +72,6 @@ class JointActuation:
         self._vadr = vadr
         self._qi = as_index(qadr)
         self._vi = as_index(vadr)
-        self._ai = as_index(actuator_ids)
         self._n_substeps = n_substeps
         self._sim_dt = model.opt.timestep
         # Pinocchio model (torque mode; optional bias source in position mode).

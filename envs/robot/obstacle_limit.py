@@ -69,9 +69,6 @@ class ObstacleAvoidanceLimit(mink.CollisionAvoidanceLimit):
             g = np.searchsorted(self._arm_u, self._arm[idx])
             grid[o, g] = idx
         self._grid = grid
-        self._grid_valid = grid >= 0
-        self._aabb_center = model.geom_aabb[self._obs_u, None, :3].copy()
-        self._aabb_half = model.geom_aabb[self._obs_u, None, 3:].copy()
         self._reach = (model.geom_rbound[self._arm_u] + self.collision_detection_distance) ** 2
 
         # Skipping the broadphase: the (obstacle, arm geom) margins of the last full
@@ -83,8 +80,8 @@ class ObstacleAvoidanceLimit(mink.CollisionAvoidanceLimit):
         self._seen_xmat = np.empty((self._obs_u.size, 9))
         self._slack = -np.inf
         self._empty = np.zeros(0, dtype=int)
-        self._aabb_c = np.ascontiguousarray(self._aabb_center[:, 0, :])
-        self._aabb_h = np.ascontiguousarray(self._aabb_half[:, 0, :])
+        self._aabb_c = np.ascontiguousarray(model.geom_aabb[self._obs_u, :3])
+        self._aabb_h = np.ascontiguousarray(model.geom_aabb[self._obs_u, 3:])
         self._found = np.empty(max(int(grid.size), 1), dtype=np.int64)
 
     def _broadphase_survivors(self, data: mujoco.MjData) -> np.ndarray:

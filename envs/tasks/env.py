@@ -68,13 +68,11 @@ def arm_obstacle_contact(geom_pairs: np.ndarray, is_arm: np.ndarray, is_obs: np.
     Args:
         geom_pairs: the geom ids of each contact, shape (n, 2) (MuJoCo's
             ``data.contact.geom[:ncon]``; a pair may come in either order).
-        is_arm: per geom id, whether it is an arm collision geom, shape (ngeom,).
-        is_obs: per geom id, whether it is an obstacle geom, shape (ngeom,).
+        is_arm: per geom id, whether it is an arm collision geom, (ngeom,) array or list.
+        is_obs: per geom id, whether it is an obstacle geom, (ngeom,) array or list.
     """
-    g = np.asarray(geom_pairs, dtype=int).reshape(-1, 2)
-    a, b = g[:, 0], g[:, 1]
-    hit = (is_arm[a] & is_obs[b]) | (is_obs[a] & is_arm[b])
-    return bool(hit.any())
+    pairs = np.asarray(geom_pairs, dtype=int).reshape(-1, 2).tolist()  # few: Python is faster
+    return any((is_arm[a] and is_obs[b]) or (is_obs[a] and is_arm[b]) for a, b in pairs)
 
 
 def slow_time(previous: float, velocity: np.ndarray, dt: float, stall_speed: float) -> float:
@@ -363,11 +361,9 @@ class TaskEnv(dm_env.Environment):
         n = self.data.ncon
         if n == 0 or self._obs_ids.size == 0:
             return False
-        is_arm, is_obs = self._is_arm_list, self._is_obs_list
-        for a, b in self.data.contact.geom[:n].tolist():
-            if (is_arm[a] and is_obs[b]) or (is_obs[a] and is_arm[b]):
-                return True
-        return False
+        return arm_obstacle_contact(
+            self.data.contact.geom[:n], self._is_arm_list, self._is_obs_list
+        )
 
     def _drive_to(self, target: np.ndarray, *, final: bool) -> None:
         """Move the end effector to ``target`` with a proportional law (unrecorded)."""
