@@ -136,12 +136,25 @@ def interrupt_handlers(signals: Sequence[int] = (signal.SIGINT, signal.SIGTERM))
         _PENDING.append(signum)  # in case the raise below is swallowed
         raise Interrupted(signum)
 
+    previous_hook = sys.unraisablehook
+
+    def quiet_hook(unraisable: Any) -> None:
+        # A handler's exception raised inside a finalizer or a C callback (numba's
+        # compiler and cache loader run both) cannot propagate; Python would print it
+        # as "Exception ignored in ...". It is recorded in _PENDING and raised at the
+        # next raise_pending_interrupt(), so it is not printed.
+        if isinstance(unraisable.exc_value, Interrupted):
+            return
+        previous_hook(unraisable)
+
     for s in signals:
         signal.signal(s, handler)
+    sys.unraisablehook = quiet_hook
     try:
         yield
     finally:
         _PENDING.clear()
+        sys.unraisablehook = previous_hook
         for s, h in previous.items():
             signal.signal(s, h)
 

@@ -115,25 +115,40 @@ def test_workers_ignore_sigint_and_die_with_a_killed_parent():
         proc.wait()
 
 
-def test_an_interrupt_swallowed_by_a_finalizer_is_raised_at_the_next_check():
-    """A signal handled inside ``__del__`` loses its exception ("Exception ignored");
-    :func:`raise_pending_interrupt` raises it at the next check, and nothing is pending
-    once the handlers' block has ended."""
+def test_an_interrupt_swallowed_by_a_finalizer_is_raised_at_the_next_check(monkeypatch):
+    """A signal handled inside ``__del__`` loses its exception: it is not printed
+    ("Exception ignored in ..."), :func:`raise_pending_interrupt` raises it at the next
+    check, and nothing is pending once the handlers' block has ended. Other exceptions
+    lost in a finalizer still reach the previous hook."""
     import gc
     import signal as _signal
+    import sys
 
     from lmds._parallel import Interrupted, interrupt_handlers, raise_pending_interrupt
+
+    seen: list[type] = []
+    monkeypatch.setattr(sys, "unraisablehook", lambda u: seen.append(u.exc_type))
 
     class Swallows:
         def __del__(self):
             _signal.raise_signal(_signal.SIGTERM)
 
+    class Fails:
+        def __del__(self):
+            raise KeyError("lost")
+
     with interrupt_handlers():
         raise_pending_interrupt()  # nothing pending: no error
+        obj = Fails()
+        del obj
+        gc.collect()
+        assert seen == [KeyError]
         obj = Swallows()
         del obj
         gc.collect()
+        assert seen == [KeyError]  # the interrupt is not reported as lost
         with pytest.raises(Interrupted) as info:
             raise_pending_interrupt()
         assert info.value.signum == _signal.SIGTERM
     raise_pending_interrupt()  # cleared with the block
+    assert sys.unraisablehook is not None and sys.unraisablehook.__name__ == "<lambda>"
