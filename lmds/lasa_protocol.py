@@ -1,6 +1,6 @@
 """The ``lasa-rollouts-v4`` start points: 48 per LASA motion, generated from the rules.
 
-See :func:`protocol_starts` for the rules and ``LASA_PROTOCOL.md`` for the protocol.
+See :func:`protocol_starts` for the rules and ``docs/lasa.md`` for the protocol.
 Each group of starts draws from its own generator, seeded by :func:`protocol_seed` from
 the protocol version that introduced the group. Positions are in normalised units
 (:mod:`lmds.lasa_data`). Import the public names from :mod:`lmds.lasa`.
@@ -20,7 +20,7 @@ from lmds.lasa_data import N_DEMOS, _check_name, _readonly, load
 PROTOCOL = "lasa-rollouts-v4"
 """Name and version of the evaluation protocol this module implements."""
 
-# Protocol constants (LASA_PROTOCOL.md). Each group of starts draws from its own
+# Protocol constants (docs/lasa.md). Each group of starts draws from its own
 # generator, seeded from the protocol version that introduced the group.
 _ANCHOR_VERSION = "lasa-rollouts-v2"
 _ID_OFFSET_VERSION = "lasa-rollouts-v3"
