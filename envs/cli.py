@@ -50,18 +50,20 @@ __all__ = ["build_parser", "main", "summarise_suite"]
 # ---------------------------------------------------------------------------- lasa
 def _add_lasa(sub: argparse._SubParsersAction) -> None:
     from lmds.lasa_benchmark import LasaSettings
+    from lmds.originals import ORIGINALS
 
     d = LasaSettings()
     p = sub.add_parser(
         "lasa",
-        help="LASA handwriting benchmark (lasa-rollouts-v4): a learner vs the linear DS",
+        help="LASA handwriting benchmark (lasa-rollouts-v4): a learner vs its original DS",
         description=(
-            "For each LASA shape, learn the learner (--learner, default GP-MDS) on the linear "
-            "DS f(x) = -gain x from demos 0-4 (normalised units), roll out from the protocol's "
+            "For each LASA shape, learn the learner (--learner, default GP-MDS) on an original "
+            "DS (--original: the linear f(x) = -gain x, or SEDS or LPV-DS fitted to the same "
+            "demos) from demos 0-4 (normalised units), roll out from the protocol's "
             "48 starts (12 ID, 36 OOD), and report success rates, mean reference distance, DTW, "
             "held-out velocity MSE, points kept, learning and query time, and the stability "
             "check (fraction of rollouts reaching x*, spurious attractors found); the same for "
-            "the unmodulated linear DS. --set sets the benchmark's GP-MDS settings (the "
+            "the original alone. --set sets the benchmark's GP-MDS settings (the "
             "defaults of gpmds and gpmds-dense), --learner-set any setting of the learner."
         ),
     )
@@ -89,6 +91,14 @@ def _add_lasa(sub: argparse._SubParsersAction) -> None:
         help="worker processes (default: 2, the machine's cores)",
     )
     p.add_argument("--rerun", metavar="PATH.rrd", help="write a rerun recording of the run")
+    p.add_argument(
+        "--original",
+        choices=ORIGINALS,
+        help=(
+            "the original DS the learner reshapes: linear (the default), or seds / lpv-ds "
+            "fitted to the training demos first (the same as --set original=NAME)"
+        ),
+    )
     add_learner_options(p)
     p.add_argument(
         "--no-stability",
@@ -121,14 +131,24 @@ def _cmd_lasa(args: argparse.Namespace) -> int:
     for n in names:
         if n not in lasa.NAMES:
             raise UnknownNameError(f"unknown shape {n!r}; valid: {', '.join(lasa.NAMES)}")
-    settings = LasaSettings().replace(**parse_sets(args.set))
+    sets = parse_sets(args.set)
+    if args.original is not None:
+        if sets.get("original", args.original) != args.original:
+            raise ConfigError(
+                f"--original {args.original} and --set original={sets['original']} disagree"
+            )
+        sets["original"] = args.original
+    settings = LasaSettings().replace(**sets)
     chosen, overrides = learners_of(args)
     learner = chosen[0] if chosen else "gpmds"
     from lmds.lasa_benchmark import learner_settings
 
     resolved = learner_settings(learner, settings, overrides)
-    if args.rerun and (learner != "gpmds" or overrides):
-        raise ConfigError("--rerun records the GP-MDS benchmark only; drop --learner/--rerun")
+    if args.rerun and (learner != "gpmds" or overrides or settings.original != "linear"):
+        raise ConfigError(
+            "--rerun records the GP-MDS benchmark on the linear original only; "
+            "drop --learner/--original/--rerun"
+        )
     check_output_paths([("--json", args.json), ("--rerun", args.rerun)], [("--plots", args.plots)])
     eprint(f"LASA benchmark (lasa-rollouts-v4): {len(names)} shape(s), {args.workers} worker(s)")
     eprint(f"settings: {vars(settings)}")

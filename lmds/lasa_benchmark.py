@@ -1,10 +1,12 @@
 """The LASA handwriting benchmark (protocol ``lasa-rollouts-v4``), for any learner.
 
 For each shape, a learner (default GP-MDS; any name of :func:`lmds.learners.names`)
-reshapes the linear original ``f(x) = -x`` (normalised units, target at the
-origin) with the protocol's training demos; the learned field and the unmodulated
-linear baseline (method ``linear``) are rolled out from the protocol's 48 starts
-(:func:`lmds.lasa.protocol_starts`) and scored:
+reshapes an original DS with the protocol's training demos (normalised units, target
+at the origin): by default the linear ``f(x) = -x``, or one fitted to the same demos
+(``LasaSettings.original``: ``seds``, ``lpv-ds``; :mod:`lmds.originals`). The learned
+field and the original alone (method ``linear``, ``seds`` or ``lpv-ds``; a learner on
+a learned original is method ``LEARNER@ORIGINAL``) are rolled out from the protocol's
+48 starts (:func:`lmds.lasa.protocol_starts`) and scored:
 
 - ``success_rate``: fraction of rollouts whose status is ``target`` (ID = the 12
   ``id_trajectory`` starts, OOD = the 36 ``ood_ring`` and ``ood_trajectory``
@@ -16,10 +18,10 @@ linear baseline (method ``linear``) are rolled out from the protocol's 48 starts
   :func:`lmds.metrics.swept_error_area`;
 - ``velocity_mse_heldout``: :func:`lmds.metrics.velocity_mse` on demos 5 and 6;
 - ``points_kept``, ``learn_s`` (wall time of the five ``add_demonstration``
-  calls) and ``query_us`` (mean wall time of one single-point ``velocity`` call
-  over the held-out positions);
+  calls; for a learned original alone, its fit) and ``query_us`` (mean wall time of
+  one single-point ``velocity`` call over the held-out positions);
 - ``learner``, ``learner_settings``: the learner's name and resolved settings
-  (``"none"`` and ``{}`` for the linear baseline);
+  (``"none"`` and ``{}`` for the original alone); ``original``: the original's kind;
 - ``stability`` (unless disabled): :func:`lmds.learners.stability.check_stability`
   with the 48 protocol rollouts plus rollouts from an 8 x 8 grid over the shape's
   box (all demos and starts, padded by 10 % of the extent), and a search for
@@ -41,12 +43,13 @@ import numpy as np
 
 from lmds import lasa
 from lmds._parallel import map_ordered
-from lmds.dynamics import LinearDS
+from lmds.dynamics import DynamicalSystem, LinearDS
 from lmds.exceptions import InvalidInputError
 from lmds.gpmds import GPMDS
 from lmds.learners import Learner, describe, make, resolve_settings
 from lmds.learners.stability import check_stability, grid_starts
 from lmds.metrics import dtw_distance, mean_reference_distance, swept_error_area, velocity_mse
+from lmds.originals import check_original, fit_original
 from lmds.rollout import RolloutResult, rollout
 
 #: The methods of a default run: the default learner, then the linear baseline.
@@ -66,7 +69,9 @@ class LasaSettings:
     """GP-MDS settings of the benchmark: one default for all 30 shapes (normalised units).
 
     Attributes mirror the :class:`lmds.gpmds.GPMDS` keyword arguments; ``gain``
-    is the gain of the linear original dynamics [1/s].
+    is the gain of the linear original dynamics [1/s]; ``original`` is the kind of
+    original DS the learner reshapes (:data:`lmds.originals.ORIGINALS`: ``linear``, or
+    one fitted to the shape's training demos before the learner sees them).
     """
 
     lengthscale: float = 0.15
@@ -77,16 +82,19 @@ class LasaSettings:
     min_attractor_distance: float = 0.05
     kappa_floor: float = -0.9
     gain: float = 1.0
+    original: str = "linear"
 
     def __post_init__(self) -> None:
         # Build one model, so a bad value fails here with GPMDS's typed error,
         # before any shape is run.
+        check_original(self.original)
         GPMDS(LinearDS(np.zeros(2), gain=self.gain), **self.gpmds_kwargs())
 
     def gpmds_kwargs(self) -> dict[str, Any]:
         """The keyword arguments for :class:`GPMDS`."""
         kw = dataclasses.asdict(self)
         kw.pop("gain")
+        kw.pop("original")
         return kw
 
     def replace(self, **changes: Any) -> LasaSettings:
@@ -119,6 +127,7 @@ class ShapeResult:
     learner: str = DEFAULT_LEARNER
     learner_settings: dict[str, Any] = dataclasses.field(default_factory=dict)
     stability: dict[str, Any] | None = None
+    original: str = "linear"
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-able dict with the field names above."""
@@ -146,29 +155,59 @@ def learner_settings(
     return resolve_settings(learner, **{**base, **(overrides or {})})
 
 
+def lasa_original(
+    name: str, settings: LasaSettings = LasaSettings()
+) -> tuple[DynamicalSystem, float]:
+    """The original DS of one shape: ``settings.original`` fitted to its training demos.
+
+    ``linear`` is ``f(x) = -gain x`` (no fit); a learned kind is fitted to every pair
+    of the protocol's training demos (:func:`lmds.originals.fit_original`, seed 0), in
+    normalised units with the target at the origin.
+
+    Returns:
+        The original and its fitting wall time [s] (0 for ``linear``).
+    """
+    if settings.original == "linear":
+        return LinearDS(np.zeros(2), gain=settings.gain), 0.0
+    train = lasa.load(name).training_data()
+    t0 = time.perf_counter()
+    f = fit_original(settings.original, train.X, train.Xdot, np.zeros(2), seed=0)
+    return f, time.perf_counter() - t0
+
+
+def method_name(learner: str, settings: LasaSettings = LasaSettings()) -> str:
+    """The method name of ``learner``'s results: the name itself on the linear original,
+    ``"LEARNER@ORIGINAL"`` on a learned one (``gpmds@seds``)."""
+    return learner if settings.original == "linear" else f"{learner}@{settings.original}"
+
+
 def learn(
     name: str,
     settings: LasaSettings = LasaSettings(),
     *,
     learner: str = DEFAULT_LEARNER,
     learner_overrides: dict[str, Any] | None = None,
+    original: DynamicalSystem | None = None,
 ) -> tuple[Learner, float]:
     """Learn one shape from the protocol's training demos.
 
     Args:
         name: LASA shape name.
-        settings: the benchmark settings (the original DS's gain; GP-MDS fields).
+        settings: the benchmark settings (the original DS; GP-MDS fields).
         learner: a registered learner name.
         learner_overrides: the learner's settings that differ from
             :func:`learner_settings`' defaults.
+        original: the original DS to reshape; None: :func:`lasa_original`.
 
     Returns:
-        The model and the learning wall time [s] (all ``add_demonstration`` calls).
+        The model and the learning wall time [s] (all ``add_demonstration`` calls; a
+        learned original's fit is not included).
     """
     motion = lasa.load(name)
     train = motion.training_data()
     kw = learner_settings(learner, settings, learner_overrides)
-    original = LinearDS(np.zeros(2), gain=settings.gain)
+    if original is None:
+        original = lasa_original(name, settings)[0]
     model = make(learner, original, **kw)
     t0 = time.perf_counter()
     for d in lasa.TRAIN_DEMOS:
@@ -220,7 +259,10 @@ def evaluate_shape(
     stability: bool = True,
     seed: int = 0,
 ) -> ShapeRun:
-    """Run a learner and the linear baseline on one shape (scores: module docstring).
+    """Run a learner and its original alone on one shape (scores: module docstring).
+
+    The original's method is named after its kind (``linear``, ``seds``, ``lpv-ds``;
+    its ``learn_s`` is its fit time), the learner's by :func:`method_name`.
 
     Args:
         name: LASA shape name.
@@ -234,11 +276,15 @@ def evaluate_shape(
     starts = lasa.protocol_starts(name)
     held = motion.heldout()
     resolved = learner_settings(learner, settings, learner_overrides)
-    model, learn_s = learn(name, settings, learner=learner, learner_overrides=learner_overrides)
-    linear = LinearDS(np.zeros(2), gain=settings.gain)
-    methods = (learner, "linear")
-    fields: dict[str, Any] = {learner: model, "linear": linear}
-    meta = {learner: (learner, resolved), "linear": ("none", {})}
+    original, fit_s = lasa_original(name, settings)
+    model, learn_s = learn(
+        name, settings, learner=learner, learner_overrides=learner_overrides, original=original
+    )
+    own_name = method_name(learner, settings)
+    base = settings.original
+    methods = (own_name, base)
+    fields: dict[str, Any] = {own_name: model, base: original}
+    meta = {own_name: (learner, resolved), base: ("none", {})}
     box = stability_box(name) if stability else None
     results: list[ShapeResult] = []
     all_rollouts: dict[str, list[RolloutResult]] = {}
@@ -275,7 +321,7 @@ def evaluate_shape(
                 speed_threshold=STABILITY_SPEED_THRESHOLD,
                 attractor_tol=STABILITY_ATTRACTOR_TOL,
             ).to_dict()
-        learned = method == learner
+        learned = method == own_name
         results.append(
             ShapeResult(
                 shape=name,
@@ -286,7 +332,7 @@ def evaluate_shape(
                 swept_area=area,
                 velocity_mse_heldout=velocity_mse(field, held.X, held.Xdot),
                 points_kept=model.n_points if learned else 0,
-                learn_s=learn_s if learned else 0.0,
+                learn_s=learn_s if learned else fit_s,
                 query_us=_query_us(field, held.X[::4]),
                 statuses=statuses,
                 failed_starts=[
@@ -295,9 +341,10 @@ def evaluate_shape(
                 learner=meta[method][0],
                 learner_settings=dict(meta[method][1]),
                 stability=stab,
+                original=settings.original,
             )
         )
-    return ShapeRun(results, model, all_rollouts, learner)
+    return ShapeRun(results, model, all_rollouts, own_name)
 
 
 def _worker(
@@ -347,7 +394,7 @@ def run_benchmark(
 
     Returns:
         The results as dicts (:meth:`ShapeResult.to_dict`), shape by shape, the
-        learner first, then ``linear``.
+        learner first, then the original alone (``linear`` by default).
 
     Raises:
         UnknownNameError: an unknown shape; UnknownLearnerError: an unknown learner

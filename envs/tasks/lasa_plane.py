@@ -48,6 +48,10 @@ class LasaPlaneConfig(TaskConfig):
         lasa_lengthscale, lasa_noise_var, lasa_angle_tol, lasa_speed_tol,
         lasa_min_attractor_distance, lasa_gain: GP-MDS settings in normalised units
             (defaults: :class:`lmds.lasa_benchmark.LasaSettings`).
+        original: the planar original DS every learner reshapes, one of
+            :data:`lmds.originals.ORIGINALS`: ``linear`` (``f(p) = -lasa_gain p``, the
+            default) or ``seds`` / ``lpv-ds`` fitted to the shape's training demos (demos
+            0-4, normalised units, seed 0) when the task is built.
     """
 
     shape: str = "Sshape"
@@ -64,15 +68,21 @@ class LasaPlaneConfig(TaskConfig):
     lasa_speed_tol: float = 0.2
     lasa_min_attractor_distance: float = 0.05
     lasa_gain: float = 1.0
+    original: str = "linear"
 
     def _check_plane(self, positive: tuple[str, ...]) -> None:
         """Validate the shape name (an empty one only if ``allow_drawn_shape``), the plane
         and the positive fields (the plane's and ``positive``)."""
         from lmds import lasa
+        from lmds.originals import ORIGINALS
 
         if not (self.shape == "" and self.allow_drawn_shape) and self.shape not in lasa.NAMES:
             raise UnknownNameError(
                 f"unknown LASA shape {self.shape!r}; available: {', '.join(lasa.NAMES)}"
+            )
+        if self.original not in ORIGINALS:
+            raise UnknownNameError(
+                f"unknown original DS {self.original!r}; valid: {', '.join(ORIGINALS)}"
             )
         u, v = np.asarray(self.plane_u), np.asarray(self.plane_v)
         if abs(np.linalg.norm(u) - 1) > 1e-6 or abs(np.linalg.norm(v) - 1) > 1e-6:
@@ -289,9 +299,19 @@ class LasaPlaneTask(Task):
         )
 
     def original_ds(self) -> Any:
-        from lmds import LinearDS
+        """The planar original DS (normalised units, target at the origin): see the
+        config's ``original``; a learned one is fitted once per task and reused."""
+        from lmds.originals import fit_original
 
-        return LinearDS(np.zeros(2), gain=self.config.lasa_gain)
+        kind = self.config.original
+        cached = getattr(self, "_original", None)
+        if cached is None or cached[0] != kind:
+            train = self.motion.training_data()
+            f = fit_original(
+                kind, train.X, train.Xdot, np.zeros(2), gain=self.config.lasa_gain, seed=0
+            )
+            self._original = (kind, f)
+        return self._original[1]
 
     def gpmds_settings(self) -> dict[str, Any]:
         """The planar model's GP-MDS settings (normalised LASA units; the ``lasa_*`` keys)."""
