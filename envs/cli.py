@@ -7,6 +7,7 @@ Subcommands:
     suite   the built-in sweep: every task x arm x teacher over seeds, resumable
     sweep   the runs of a TOML/JSON spec, resumable, on a process pool or Ray
     report  a markdown page with PNG plots from the JSON results in a folder
+    compare rank the learners of result stores, with 95 % bootstrap intervals
 
 Exit status, the same for every subcommand:
     0    success
@@ -41,6 +42,7 @@ from envs.commands.common import (
     summary_line,
     write_outputs,
 )
+from envs.commands.compare import add_compare
 from envs.commands.suite import add_suite, summarise_suite
 from envs.commands.sweep import add_sweep
 
@@ -395,6 +397,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_suite(sub)
     add_sweep(sub)
     _add_report(sub)
+    add_compare(sub)
     return parser
 
 
