@@ -164,7 +164,174 @@ def comparison_section(runs: list[dict[str, Any]], out: Path) -> list[str]:
             cells = " | ".join(_cell(c, f[c]) for c, _ in COLUMNS)
             lines.append(f"| {learner} | {arm} | {f['runs']} | {cells} |")
         lines.append("")
+    return lines + interval_section(runs, out)
+
+
+#: Bootstrap resamples and seed of the report's intervals (``lmds-bench compare`` has
+#: ``--reps`` and ``--seed``; its default is 10,000 resamples).
+REPORT_REPS, REPORT_SEED = 2000, 0
+
+
+def _rankable(run: dict[str, Any]) -> bool:
+    rate = run.get("evaluation_success_rate")
+    return (
+        run.get("run_status", "ok") == "ok"
+        and all(isinstance(run.get(k), str) for k in ("task", "arm", "teacher"))
+        and isinstance(run.get("seed"), int)
+        and isinstance(run.get("solved"), bool)
+        and isinstance(rate, (int, float))
+        and not isinstance(rate, bool)
+        and 0 <= rate <= 1
+    )
+
+
+def interval_section(runs: list[dict[str, Any]], out: Path) -> list[str]:
+    """The ranking with 95 % stratified-bootstrap intervals (:mod:`envs.outputs.
+    leaderboard`) and two plots: ``learners_ranking.png`` (over all strata) and
+    ``learners_eval_intervals.png`` (evaluation success per stratum and learner).
+
+    Runs that record no ``solved`` flag or evaluation rate are left out (and counted);
+    ``[]`` when fewer than two learners remain.
+    """
+    from envs.outputs.leaderboard import DEFAULT_BASELINE, compare
+
+    usable = [r for r in runs if _rankable(r)]
+    names = learners_in(usable)
+    if len(names) < 2:
+        return []
+    baseline = DEFAULT_BASELINE if DEFAULT_BASELINE in names else sorted(names)[0]
+    rng = np.random.default_rng(REPORT_SEED)
+    doc = compare(usable, rng=rng, baseline=baseline, reps=REPORT_REPS)
+    ranking = _plot_ranking(doc, out / "learners_ranking.png")
+    per = _plot_eval_intervals(doc, out / "learners_eval_intervals.png")
+    left = len(runs) - len(usable)
+    versions = {str((r.get("versions") or {}).get("lmds-bench")) for r in usable}
+    lines = [
+        "### Ranking with 95 % intervals",
+        "",
+        "Strata are task / arm / teacher; runs are resampled within each stratum "
+        f"(stratified percentile bootstrap, {REPORT_REPS} resamples, seed {REPORT_SEED}). "
+        "The first plot: per learner over all strata, the interquartile mean of evaluation "
+        "success over tasks x seeds, the mean evaluation success and solved rate (every "
+        f"stratum weighed the same) and the probability of improvement over `{baseline}`; "
+        "the second: evaluation success per stratum. `lmds-bench compare` prints the same with the "
+        "intervals in numbers (docs/compare.md)."
+        + (f" {left} run(s) without a solved flag or evaluation rate left out." if left else "")
+        + (
+            f" **The runs come from several lmds-bench versions ({', '.join(sorted(versions))})"
+            ": compare refuses to rank them together.**"
+            if len(versions) > 1
+            else ""
+        ),
+        "",
+        f"![ranking with intervals]({ranking.name})",
+        "",
+        f"![evaluation success per stratum with intervals]({per.name})",
+        "",
+    ]
     return lines
+
+
+def _interval_bars(
+    ax: Any, y: np.ndarray, figures: list[Any], color: Any, blank: list[str] | None = None
+) -> None:
+    """Points with horizontal 95 % interval bars; where a figure is None, the text of
+    ``blank`` (default "–") in the middle."""
+    for i, (yi, f) in enumerate(zip(y, figures, strict=True)):
+        if f is None:
+            text = blank[i] if blank else "–"
+            ax.text(0.5, yi, text, ha="center", va="center", fontsize=8, color="0.35")
+            continue
+        ax.errorbar(
+            f["value"],
+            yi,
+            xerr=[[f["value"] - f["low"]], [f["high"] - f["value"]]],
+            fmt="o",
+            color=color,
+            ms=5,
+            capsize=3,
+            lw=1.6,
+        )
+
+
+def _plot_ranking(doc: dict[str, Any], path: Path) -> Path:
+    from envs.outputs.report_plots import _pyplot, _save
+
+    plt = _pyplot()
+    rows = [r for r in doc["learners"] if r["rank"] is not None]
+    n_strata = len(doc["strata"])
+    names = [r["learner"] + ("*" if r["strata"] < n_strata else "") for r in rows]
+    panels = (
+        ("iqm", "IQM of evaluation success"),
+        ("evaluation_success", "mean evaluation success"),
+        ("solved_rate", "solved rate"),
+        ("probability_of_improvement", f"P(better than {doc['baseline']})"),
+    )
+    fig, axes = plt.subplots(
+        1, len(panels), figsize=(3.0 * len(panels) + 1.5, 0.45 * len(rows) + 1.6), sharey=True
+    )
+    y = np.arange(len(rows))[::-1]
+    cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, (ax, (key, title)) in enumerate(zip(axes, panels, strict=True)):
+        blank = ["baseline" if r["learner"] == doc["baseline"] else "–" for r in rows]
+        _interval_bars(ax, y, [r[key] for r in rows], cycle[k % len(cycle)], blank)
+        if key == "probability_of_improvement":
+            ax.axvline(0.5, color="0.5", lw=0.8, ls="--")
+        ax.set_xlim(-0.04, 1.04)
+        ax.set_title(title, fontsize=9)
+        ax.grid(axis="x", alpha=0.3)
+    axes[0].set_yticks(y, names, fontsize=8)
+    axes[0].set_ylim(-0.7, len(rows) - 0.3)
+    note = "  (* missing on some strata)" if any(n.endswith("*") for n in names) else ""
+    fig.suptitle(
+        f"learners ranked by IQM, best on top: point and 95 % interval over {n_strata} "
+        f"strata{note}",
+        fontsize=10,
+    )
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _plot_eval_intervals(doc: dict[str, Any], path: Path) -> Path:
+    from envs.outputs.report_plots import _pyplot, _save
+
+    plt = _pyplot()
+    strata = doc["per_stratum"]
+    order = [r["learner"] for r in doc["learners"]]
+    cols = min(3, len(strata))
+    nrows = -(-len(strata) // cols)
+    fig, axes = plt.subplots(
+        nrows,
+        cols,
+        figsize=(3.6 * cols + 1.2, (0.35 * len(order) + 1.2) * nrows),
+        squeeze=False,
+        sharey=True,
+    )
+    y = np.arange(len(order))[::-1]
+    color = plt.rcParams["axes.prop_cycle"].by_key()["color"][0]
+    for ax, s in zip(axes.flat, strata, strict=False):
+        by = {e["learner"]: e for e in s["learners"]}
+        figs = [(by.get(n) or {}).get("evaluation_success") for n in order]
+        _interval_bars(ax, y, figs, color)
+        for yi, n in zip(y, order, strict=True):
+            e = by.get(n)
+            if e is not None and e["runs"]:
+                ax.annotate(f"n={e['runs']}", (1.03, yi), fontsize=6, va="center", color="0.4")
+        ax.set_xlim(-0.04, 1.16)
+        ax.set_title(s["label"], fontsize=8)
+        ax.grid(axis="x", alpha=0.3)
+    for ax in axes.flat[len(strata) :]:
+        ax.set_visible(False)
+    for ax in axes[:, 0]:
+        ax.set_yticks(y, order, fontsize=8)
+        ax.set_ylim(-0.7, len(order) - 0.3)
+    for ax in axes[-1, :]:
+        ax.set_xlabel("evaluation success (fraction of held-out episodes)", fontsize=8)
+    fig.suptitle(
+        "evaluation success per stratum: mean over the runs and 95 % interval", fontsize=10
+    )
+    fig.tight_layout()
+    return _save(fig, path)
 
 
 def _plot_comparison(task: str, rows: dict[tuple[str, str], dict[str, Any]], path: Path) -> Path:
