@@ -64,7 +64,7 @@ class LmdsBenchEnv(gymnasium.Env):
 
     Args:
         task: a registered task name (see :data:`envs.ALL`).
-        arm: ``"wam"`` or ``"kuka"``; None for the task's default arm.
+        arm: one of ``envs.robot.arms.ARMS`` (the arm registry); None for the task's default arm.
         config: None (defaults), the task's config instance, or a dict of overrides.
         teacher: the scripted teacher's profile (:data:`envs.teaching.teacher.PROFILES`); ``"none"``
             (the default) leaves the action alone.

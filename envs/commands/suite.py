@@ -13,6 +13,7 @@ from envs.commands.common import (
     make_hook,
 )
 from envs.commands.sweep import RUN_OPTIONS_EPILOG, add_run_options, execute_spec
+from envs.robot.arms import arm_names
 from envs.sweep.summary import summarise_suite
 
 __all__ = ["add_suite", "cmd_suite", "summarise_suite"]
@@ -33,7 +34,8 @@ def add_suite(sub: argparse._SubParsersAction) -> None:
         "has the key.",
     )
     p.add_argument("--tasks", default="all", help="comma-separated task names or 'all'")
-    p.add_argument("--arms", default="wam,kuka", help="comma-separated arms (default wam,kuka)")
+    arms = ",".join(arm_names())
+    p.add_argument("--arms", default=arms, help=f"comma-separated arms (default {arms})")
     p.add_argument(
         "--teachers", default="perfect,none", help="comma-separated profiles (default perfect,none)"
     )

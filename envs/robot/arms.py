@@ -1,4 +1,14 @@
-"""The two 7-DoF arms of the suite: their specs and their pinocchio models.
+"""The arms of the suite: one frozen record per arm (:class:`ArmSpec`) and their pinocchio models.
+
+Every fact of an arm is in its record in :data:`ARM_SPECS`: its MJCF files, its joint,
+actuator, end-effector site and base names, its home pose, its published joint and velocity
+limits, its tracking workspace, and its bodies and collision geoms (read from the MJCF: the
+geoms of the MJCF default class ``collision``). Every list of arms is derived from that
+registry: :data:`ARMS` and :func:`arm_names`, the tracking boxes ``WORKSPACES``
+(``envs.robot.workspace``), the arms a task accepts (``envs.tasks.base.Task.arms``), the
+scene's check, and the defaults of sweep specs and of ``lmds-bench suite --arms``. Adding an
+arm is adding its MJCF folder to ``assets/`` and one record to ``_RECORDS`` below
+(``docs/arms.md#armspec-one-record-per-arm``).
 
 The MJCF files live in ``assets/<arm>/`` (``<arm>.xml`` the arm alone, ``scene.xml`` the arm on
 a table); their numbers and sources are in each folder's README and in ``docs/arms.md``.
@@ -7,37 +17,51 @@ pinocchio reads the same MJCF (``pinocchio.buildModelFromMJCF``) but ignores the
 file's root body (the base body ``link0``): every placement comes out relative to that body.
 :func:`pinocchio_model` puts the base back where MuJoCo has it, so pinocchio's world frame is
 MuJoCo's world frame.
+
+MuJoCo and pinocchio are imported only by the functions that need them: importing this
+module (the command-line parser does, for the arm names) reads the two small MJCF files with
+the standard library's XML parser and loads neither simulator.
 """
 
 from __future__ import annotations
 
 import functools
+import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
+from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
-import pinocchio
 
 from envs.exceptions import ConfigError, UnknownNameError
+from envs.robot._arm_mjcf import read_mjcf_arm
 from envs.robot.assets import assets_dir
+from envs.robot.workspace import WORKSPACES, WorkspaceBox
+
+if TYPE_CHECKING:
+    import pinocchio
 
 __all__ = [
     "ARMS",
+    "ARM_SPECS",
     "ASSETS_DIR",
+    "WORKSPACES",
     "ArmSpec",
     "Pose",
+    "arm_names",
     "arm_spec",
     "file_base_pose",
     "pinocchio_model",
     "pinocchio_model_from_mjcf",
+    "read_mjcf_arm",
 ]
 
 ASSETS_DIR = assets_dir()
 """Folder holding one sub-folder of MJCF files per arm."""
 
-ARMS = ("wam", "kuka")
-"""Names of the arms, valid arguments of :func:`arm_spec` and :func:`pinocchio_model`."""
+_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_\-]*$")
 
 
 def _readonly(values: object, shape: tuple[int, ...], what: str) -> np.ndarray:
@@ -48,6 +72,16 @@ def _readonly(values: object, shape: tuple[int, ...], what: str) -> np.ndarray:
         raise ConfigError(f"{what} must be finite, got {array.tolist()}")
     array.setflags(write=False)
     return array
+
+
+def _names(values: object, what: str) -> tuple[str, ...]:
+    names = tuple(values) if isinstance(values, (tuple, list)) else ()
+    if not names or not all(isinstance(v, str) and v for v in names):
+        raise ConfigError(f"{what} must be a non-empty tuple of non-empty names, got {values!r}")
+    duplicates = sorted({n for n in names if names.count(n) > 1})
+    if duplicates:
+        raise ConfigError(f"{what} names {duplicates} more than once")
+    return names
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,32 +116,46 @@ class Pose:
 
     def to_se3(self) -> pinocchio.SE3:
         """Return the pose as a pinocchio ``SE3``."""
+        import pinocchio
+
         w, x, y, z = self.quat
         return pinocchio.SE3(pinocchio.Quaternion(w, x, y, z).toRotationMatrix(), self.pos.copy())
 
     @classmethod
     def from_se3(cls, placement: pinocchio.SE3) -> Pose:
         """Build a pose from a pinocchio ``SE3``."""
+        import pinocchio
+
         q = pinocchio.Quaternion(placement.rotation)
         return cls(pos=np.array(placement.translation), quat=np.array([q.w, q.x, q.y, q.z]))
 
 
 @dataclass(frozen=True, eq=False)
 class ArmSpec:
-    """Names, paths and published limits of one arm.
+    """Everything that is a fact of one arm (a frozen record; :data:`ARM_SPECS` holds them).
 
     Attributes:
-        name: arm name, one of :data:`ARMS`.
-        xml_path: the arm's MJCF file (the arm alone).
+        name: arm name, a key of :data:`ARM_SPECS` (letters, digits, ``_``, ``-``).
+        xml_path: the arm's MJCF file (the arm alone, one file without ``<include>``).
         scene_path: the arm's scene MJCF (arm, table, floor, light).
-        joint_names: the 7 hinge joints, base to flange.
-        actuator_names: the 7 position actuators, in joint order.
+        joint_names: the hinge joints, base to flange, shape (n,) (n = 7 for both arms).
+        actuator_names: the position actuators, in joint order, shape (n,).
         site_name: end-effector site at the flange (also a frame of the pinocchio model).
         base_body: the arm's fixed base body (root body of ``xml_path``).
         keyframe: name of the home keyframe in ``xml_path``.
-        home_q: joint positions of the home keyframe, shape (7,), in [rad].
-        joint_limits: (lower, upper) joint limits, shape (7, 2), in [rad].
-        velocity_limits: joint speed limits, shape (7,), in [rad/s].
+        home_q: joint positions of the home keyframe, shape (n,), in [rad], inside
+            ``joint_limits``; also the IK's posture target and the scene's keyframe.
+        joint_limits: (lower, upper) joint limits, shape (n, 2), in [rad], lower < upper.
+        velocity_limits: joint speed limits, shape (n,), in [rad/s], positive.
+        workspace: the documented tracking box of end-effector positions, base at the world
+            origin, in [m] (:class:`envs.robot.workspace.WorkspaceBox`).
+        body_names: the bodies of ``xml_path``, base to flange (read from the MJCF).
+        collision_geoms: the arm's collision geoms, the geoms of ``xml_path`` whose MJCF
+            default class is ``collision_class``, in the file's order (read from the MJCF;
+            :func:`read_mjcf_arm`). A composed scene prefixes them
+            (``SceneNames.arm_collision_geoms``); they are the arm side of the IK's
+            obstacle avoidance, of the clearance and of the contact check.
+        collision_class: the MJCF default class of the collision geoms.
     """
 
     name: str
@@ -121,8 +169,19 @@ class ArmSpec:
     home_q: np.ndarray
     joint_limits: np.ndarray
     velocity_limits: np.ndarray
+    workspace: WorkspaceBox
+    body_names: tuple[str, ...]
+    collision_geoms: tuple[str, ...]
+    collision_class: str = "collision"
 
     def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not _NAME.match(self.name):
+            raise ConfigError(
+                "ArmSpec.name must be letters, digits, '_' or '-' starting with a letter "
+                f"(no ',' or '/': it is a folder, a run key and a --arms item), got {self.name!r}"
+            )
+        object.__setattr__(self, "joint_names", _names(self.joint_names, "joint_names"))
+        object.__setattr__(self, "actuator_names", _names(self.actuator_names, "actuator_names"))
         n = len(self.joint_names)
         if len(self.actuator_names) != n:
             raise ConfigError(f"{n} joints but {len(self.actuator_names)} actuators")
@@ -133,6 +192,31 @@ class ArmSpec:
         object.__setattr__(
             self, "velocity_limits", _readonly(self.velocity_limits, (n,), "velocity_limits")
         )
+        lower, upper = self.joint_limits.T
+        if np.any(lower >= upper):
+            raise ConfigError(
+                f"joint_limits must have lower < upper, got {self.joint_limits.tolist()}"
+            )
+        if np.any(self.home_q < lower) or np.any(self.home_q > upper):
+            raise ConfigError(
+                f"home_q {self.home_q.tolist()} must lie inside joint_limits "
+                f"{self.joint_limits.tolist()}"
+            )
+        if np.any(self.velocity_limits <= 0):
+            raise ConfigError(
+                f"velocity_limits must be positive, got {self.velocity_limits.tolist()}"
+            )
+        if not isinstance(self.workspace, WorkspaceBox):
+            raise ConfigError(
+                f"workspace must be an envs.robot.workspace.WorkspaceBox, "
+                f"got {type(self.workspace)!r}"
+            )
+        object.__setattr__(self, "body_names", _names(self.body_names, "body_names"))
+        if self.base_body not in self.body_names:
+            raise ConfigError(
+                f"base_body {self.base_body!r} is not one of the bodies {list(self.body_names)}"
+            )
+        object.__setattr__(self, "collision_geoms", _names(self.collision_geoms, "collision_geoms"))
 
     @property
     def nq(self) -> int:
@@ -140,13 +224,46 @@ class ArmSpec:
         return len(self.joint_names)
 
 
-_JOINTS = tuple(f"joint{i}" for i in range(1, 8))
-_ACTUATORS = tuple(f"actuator{i}" for i in range(1, 8))
 _DEG = np.pi / 180.0
 
-# Published numbers (docs/arms.md; the README of each assets/ folder says where they come from).
-_SPECS = {
-    "wam": dict(
+
+def _record(
+    name: str,
+    *,
+    home_q: tuple[float, ...],
+    joint_limits: tuple[tuple[float, float], ...],
+    velocity_limits: tuple[float, ...],
+    workspace: WorkspaceBox,
+    collision_class: str = "collision",
+) -> ArmSpec:
+    """One arm's record: the facts given here, the files and names of ``assets/<name>/``."""
+    folder = ASSETS_DIR / name
+    xml_path = folder / f"{name}.xml"
+    return ArmSpec(
+        name=name,
+        xml_path=xml_path,
+        scene_path=folder / "scene.xml",
+        joint_names=tuple(f"joint{i}" for i in range(1, 8)),
+        actuator_names=tuple(f"actuator{i}" for i in range(1, 8)),
+        site_name="attachment_site",
+        base_body="link0",
+        keyframe="home",
+        home_q=np.array(home_q),
+        joint_limits=np.array(joint_limits),
+        velocity_limits=np.array(velocity_limits),
+        workspace=workspace,
+        collision_class=collision_class,
+        **read_mjcf_arm(xml_path, collision_class),
+    )
+
+
+# Published numbers (docs/arms.md; the README of each assets/ folder says where they come
+# from). Workspaces: arm base at the world origin on the table top (z = 0), flange held
+# pointing down as at ``home``; measured (benchmarks/workspace.py, docs/controller.md):
+# inside these boxes the controller tracks straight lines and circles without saturating.
+_RECORDS = (
+    _record(
+        "wam",
         home_q=(0.0, 0.9, 0.0, 2.0, 0.0, 0.4, 0.0),
         joint_limits=(
             (-2.6, 2.6),
@@ -159,8 +276,10 @@ _SPECS = {
         ),
         # Not in the WAM's source (docs/arms.md#wam-like): a conservative 2 rad/s on every joint.
         velocity_limits=(2.0,) * 7,
+        workspace=WorkspaceBox(center=(0.56, 0.0, 0.32), half_size=(0.15, 0.20, 0.15)),
     ),
-    "kuka": dict(
+    _record(
+        "kuka",
         home_q=(0.0, 0.7, 0.0, 1.55, 0.0, 0.8916, 0.0),
         # LBR iiwa 14 R820: ±170, ±120, ±170, ±120, ±170, ±120, ±175 deg, written in the MJCF
         # with 5 decimals (2.96706, 2.0944, 3.05433 rad).
@@ -168,39 +287,53 @@ _SPECS = {
             (-round(d * _DEG, 5), round(d * _DEG, 5)) for d in (170, 120, 170, 120, 170, 120, 175)
         ),
         velocity_limits=tuple(d * _DEG for d in (85, 85, 100, 75, 130, 135, 135)),
+        workspace=WorkspaceBox(center=(0.58, 0.0, 0.30), half_size=(0.12, 0.20, 0.13)),
     ),
-}
+)
+
+
+def _registry(records: tuple[ArmSpec, ...]) -> Mapping[str, ArmSpec]:
+    names = [r.name for r in records]
+    duplicates = sorted({n for n in names if names.count(n) > 1})
+    if duplicates:
+        raise ConfigError(f"arm records {duplicates} are given more than once")
+    return MappingProxyType({r.name: r for r in records})
+
+
+ARM_SPECS: Mapping[str, ArmSpec] = _registry(_RECORDS)
+"""The registry: arm name -> its :class:`ArmSpec` (read-only, in the suite's order)."""
+
+ARMS: tuple[str, ...] = tuple(ARM_SPECS)
+"""Names of the arms (``ARM_SPECS``' keys), valid arguments of :func:`arm_spec` and
+:func:`pinocchio_model`."""
+
+
+def arm_names() -> tuple[str, ...]:
+    """The names of the arms, in the registry's order (:data:`ARMS`)."""
+    return ARMS
 
 
 def arm_spec(name: str) -> ArmSpec:
-    """Return the spec of an arm.
+    """Return the record of an arm.
 
     Args:
-        name: one of :data:`ARMS` (``"wam"``, ``"kuka"``).
+        name: one of :data:`ARMS`.
 
     Returns:
-        The arm's :class:`ArmSpec`.
+        The arm's :class:`ArmSpec` (the registry's object: frozen, shared).
 
     Raises:
-        UnknownNameError: if ``name`` is not one of :data:`ARMS`.
+        UnknownNameError: if ``name`` is not one of :data:`ARMS` (the message lists them).
     """
-    if name not in ARMS:
+    spec = ARM_SPECS.get(name) if isinstance(name, str) else None
+    if spec is None:
         raise UnknownNameError(f"unknown arm {name!r}; available: {', '.join(ARMS)}")
-    folder = ASSETS_DIR / name
-    return ArmSpec(
-        name=name,
-        xml_path=folder / f"{name}.xml",
-        scene_path=folder / "scene.xml",
-        joint_names=_JOINTS,
-        actuator_names=_ACTUATORS,
-        site_name="attachment_site",
-        base_body="link0",
-        keyframe="home",
-        **_SPECS[name],
-    )
+    return spec
 
 
 def _as_se3(base_pose: Pose | pinocchio.SE3) -> pinocchio.SE3:
+    import pinocchio
+
     if isinstance(base_pose, Pose):
         return base_pose.to_se3()
     if isinstance(base_pose, pinocchio.SE3):
@@ -214,6 +347,8 @@ def _as_se3(base_pose: Pose | pinocchio.SE3) -> pinocchio.SE3:
 @functools.lru_cache(maxsize=8)
 def _root_pose_and_gravity(path: str, root_body: str) -> tuple[Pose, np.ndarray]:
     """Pose of ``root_body`` in the file's world frame and the file's gravity, read by MuJoCo."""
+    import mujoco
+
     model = mujoco.MjModel.from_xml_path(path)
     body_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, root_body)
     if body_id < 0:
@@ -233,7 +368,7 @@ def file_base_pose(name: str) -> Pose:
         name: one of :data:`ARMS`.
 
     Returns:
-        The pose of ``link0`` in the arm file's world frame (the identity for both arms).
+        The pose of ``link0`` in the arm file's world frame (the identity for every arm here).
 
     Raises:
         UnknownNameError: if ``name`` is not one of :data:`ARMS`.
@@ -271,6 +406,8 @@ def pinocchio_model_from_mjcf(
         UnknownNameError: if ``root_body`` is not a body of the file.
         ConfigError: if ``base_pose`` or ``velocity_limits`` is malformed.
     """
+    import pinocchio
+
     path = str(Path(path).resolve())
     file_root_pose, gravity = _root_pose_and_gravity(path, root_body)
     target = file_root_pose.to_se3() if base_pose is None else _as_se3(base_pose)

@@ -27,8 +27,8 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 
 from dm_control import mjcf
 
-from envs.exceptions import ConfigError, UnknownNameError
-from envs.robot.arms import ARMS, Pose, arm_spec, file_base_pose
+from envs.exceptions import ConfigError
+from envs.robot.arms import Pose, arm_spec, file_base_pose
 from envs.robot.tool import TOOL_TIP, ToolSpec, add_tool
 
 __all__ = [
@@ -197,7 +197,7 @@ class SceneConfig:
     """What a task scene is made of.
 
     Attributes:
-        arm: arm name, one of ``envs.robot.arms.ARMS``.
+        arm: arm name, one of ``envs.robot.arms.ARMS`` (the registry of ``ArmSpec`` records).
         prefix: model name of the attached arm; its names become ``<prefix>/<name>``.
         base_pos: world position of the frame the arm is attached at, shape (3,), in [m]
             (default: on the table top at the origin). The arm files put ``link0`` at their
@@ -223,8 +223,7 @@ class SceneConfig:
     tool: ToolSpec | None = None
 
     def __post_init__(self) -> None:
-        if self.arm not in ARMS:
-            raise UnknownNameError(f"unknown arm {self.arm!r}; available: {', '.join(ARMS)}")
+        arm_spec(self.arm)  # UnknownNameError listing the registry's arms
         _check_name(self.prefix, "SceneConfig.prefix")
         object.__setattr__(self, "base_pos", _vector(self.base_pos, 3, "base_pos"))
         object.__setattr__(self, "base_quat", _unit_quat(self.base_quat, "base_quat"))
@@ -276,8 +275,10 @@ class SceneNames:
         actuators: the arm's 7 actuators.
         site: end-effector site (``<prefix>attachment_site``).
         base_body: the arm's base body (``<prefix>link0``).
-        arm_bodies: the arm's bodies ``link0``..``link7``.
-        arm_collision_geoms: the arm's collision geoms.
+        arm_bodies: the arm's bodies, base to flange (``ArmSpec.body_names``).
+        arm_collision_geoms: the arm's collision geoms (``ArmSpec.collision_geoms``: the
+            geoms of its MJCF's ``collision`` class), the arm side of the IK's obstacle
+            avoidance, of the clearance and of the contact check.
         keyframe: the scene's home keyframe (arm at ``home``).
         base_pose: world pose of ``base_body`` (pass to ``envs.robot.arms.pinocchio_model``).
         obstacle_geoms: obstacle box geoms.
@@ -321,12 +322,6 @@ class ComposedScene:
     config: SceneConfig
 
 
-_ARM_COLLISION_GEOMS = {
-    "wam": (*(f"link{i}_collision" for i in range(8)), "link4_collision2"),
-    "kuka": tuple(f"link{i}_collision" for i in range(8)),
-}
-
-
 def scene_names(config: SceneConfig) -> SceneNames:
     """Return the names a scene built from ``config`` has (without building it).
 
@@ -346,8 +341,8 @@ def scene_names(config: SceneConfig) -> SceneNames:
         actuators=tuple(p + n for n in spec.actuator_names),
         site=p + spec.site_name,
         base_body=p + spec.base_body,
-        arm_bodies=tuple(f"{p}link{i}" for i in range(8)),
-        arm_collision_geoms=tuple(p + n for n in _ARM_COLLISION_GEOMS[config.arm]),
+        arm_bodies=tuple(p + n for n in spec.body_names),
+        arm_collision_geoms=tuple(p + n for n in spec.collision_geoms),
         keyframe=spec.keyframe,
         base_pose=Pose.from_se3(config.base_pose.to_se3() * file_base_pose(config.arm).to_se3()),
         obstacle_geoms=tuple(box.name for box in config.obstacles),

@@ -1,8 +1,16 @@
-"""The documented tracking workspace of each arm: an axis-aligned box of end-effector positions."""
+"""The documented tracking workspace of an arm: an axis-aligned box of end-effector positions.
+
+Each arm's box is a fact of the arm, kept in its record (``envs.robot.arms.ArmSpec.workspace``);
+:data:`WORKSPACES` (arm name -> box) is derived from that registry. It is a read-only view of
+that registry, looked up when read (``envs.robot.arms`` imports :class:`WorkspaceBox` from
+here, so this module cannot import it first).
+"""
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -38,11 +46,34 @@ class WorkspaceBox:
         return np.all((p >= self.lower) & (p <= self.upper), axis=-1)
 
 
-WORKSPACES: dict[str, WorkspaceBox] = {
-    # Arm base at the world origin on the table top (z = 0), flange held pointing down
-    # as at ``home``. Measured (benchmarks/workspace.py, docs/controller.md): inside
-    # these boxes the controller tracks straight lines and circles without saturating.
-    "kuka": WorkspaceBox(center=(0.58, 0.0, 0.30), half_size=(0.12, 0.20, 0.13)),
-    "wam": WorkspaceBox(center=(0.56, 0.0, 0.32), half_size=(0.15, 0.20, 0.15)),
-}
-"""The documented tracking workspace of each arm (base at the world origin)."""
+class _RegistryWorkspaces(Mapping[str, WorkspaceBox]):
+    """Arm name -> ``ArmSpec.workspace``, read from the arm registry on each access.
+
+    A view rather than a copy because ``envs.robot.arms`` imports :class:`WorkspaceBox`
+    from this module: the registry is looked up when the view is read, never at import.
+    """
+
+    @staticmethod
+    def _specs() -> Mapping[str, Any]:
+        from envs.robot.arms import ARM_SPECS
+
+        return ARM_SPECS
+
+    def __getitem__(self, arm: str) -> WorkspaceBox:
+        from envs.robot.arms import arm_spec
+
+        return arm_spec(arm).workspace  # UnknownNameError (a KeyError) lists the arms
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._specs())
+
+    def __len__(self) -> int:
+        return len(self._specs())
+
+    def __repr__(self) -> str:
+        return f"WORKSPACES({dict(self)!r})"
+
+
+WORKSPACES: Mapping[str, WorkspaceBox] = _RegistryWorkspaces()
+"""Arm name -> its documented tracking box (``envs.robot.arms.ArmSpec.workspace``, base at the
+world origin), in the registry's order; read-only."""

@@ -5,7 +5,7 @@ apply to every run, and a grid of overrides whose every combination is a variant
 
     name = "wall-height"
     tasks = ["reach-obstacle-v1"]          # or "all"
-    arms = ["wam", "kuka"]
+    arms = ["wam"]                         # optional; default: every arm (envs.robot.arms.ARMS)
     teachers = ["perfect", "none"]
     seeds = "0-9,100,200-205"              # or a list of integers
     learners = ["gpmds", "additive-gp"]   # optional; default: gpmds, not in the run key
@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from envs.exceptions import ConfigError
+from envs.robot.arms import arm_names, arm_spec
 
 __all__ = ["Job", "SweepSpec", "load_spec", "parse_seeds", "plan", "suite_spec"]
 
@@ -99,7 +100,7 @@ class SweepSpec:
     Attributes:
         name: a label (used in messages and the default output folder).
         tasks: task names, or ``("all",)``.
-        arms: arm names.
+        arms: arm names; default: every arm of the registry (``envs.robot.arms.arm_names()``).
         teachers: teacher profiles.
         seeds: the seeds of every combination.
         overrides: config overrides for every run (key: value).
@@ -110,7 +111,7 @@ class SweepSpec:
 
     name: str = "sweep"
     tasks: tuple[str, ...] = ("all",)
-    arms: tuple[str, ...] = ("wam", "kuka")
+    arms: tuple[str, ...] = field(default_factory=arm_names)
     teachers: tuple[str, ...] = ("perfect", "none")
     seeds: tuple[int, ...] = (0, 1, 2)
     overrides: dict[str, Any] = field(default_factory=dict)
@@ -120,7 +121,7 @@ class SweepSpec:
 
 
 def suite_spec() -> SweepSpec:
-    """The built-in ``suite``: every task on both arms, perfect and none, seeds 0-2."""
+    """The built-in ``suite``: every task on every arm, perfect and none, seeds 0-2."""
     return SweepSpec(name="suite")
 
 
@@ -248,6 +249,8 @@ def plan(spec: SweepSpec) -> list[Job]:
     tasks = list(all_names()) if spec.tasks == ("all",) else list(spec.tasks)
     for t in tasks:
         get(t)  # UnknownNameError with the valid names
+    for arm in spec.arms:
+        arm_spec(arm)  # UnknownNameError listing the registry's arms
     for teacher in spec.teachers:
         if teacher not in PROFILES:
             raise ConfigError(

@@ -96,7 +96,7 @@ def load(name: str, arm: str | None = None, seed: int = 0, config: Any = None) -
 
     Args:
         name: a registered task name (see :data:`envs.ALL`).
-        arm: ``"wam"`` or ``"kuka"``; None for the task's default arm.
+        arm: one of ``envs.robot.arms.ARMS`` (the arm registry); None for the task's default arm.
         seed: seed of the environment's ``np.random.Generator``.
         config: None (defaults), the task's config instance, or a dict of overrides.
 

@@ -231,7 +231,7 @@ def run_task(
 
     Args:
         name: task name (see :data:`envs.ALL`).
-        arm: ``"wam"`` or ``"kuka"``; None for the task's default arm.
+        arm: one of ``envs.robot.arms.ARMS`` (the arm registry); None for the task's default arm.
         seed: the run's seed.
         teacher: teacher profile, one of :data:`envs.teaching.teacher.PROFILES`.
         config: None, the task's config instance, or a dict of overrides.
