@@ -12,7 +12,7 @@ read it with ``solved``), evaluation success, episodes to success, teacher time 
 teacher's correction time), points kept, learning time per run (``timings.learning_s``)
 and query time (``timings.query_s / timings.queries``, one velocity call).
 
-LASA documents (``lmds-bench lasa --json``, ``scripts/lasa_learners.py --json``) hold a
+LASA documents (``lmds-bench lasa --json``, ``benchmarks/lasa_learners.py --json``) hold a
 summary per method; :func:`lasa_learner_rows` gathers one row per learner over all of
 them (the linear baseline once).
 """
