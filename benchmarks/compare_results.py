@@ -1,6 +1,6 @@
 """Compare two result folders (or two result files) apart from the timing fields.
 
-    python scripts/compare_results.py A B [--ignore KEY ...]
+    python benchmarks/compare_results.py A B [--ignore KEY ...]
 
 A and B are folders of result JSON (``lmds-bench suite --out DIR``, ``run --json``,
 ``lasa --json``; every ``*.json`` below them, matched by relative path) or two JSON

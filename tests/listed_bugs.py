@@ -1,7 +1,7 @@
 """Put each kind of bug of the mutation-testing issue into a copy of the code, one at a
 time, and check that a fast test fails (docs/testing.md).
 
-Usage: .venv/bin/python scripts/listed_bugs.py [NAME ...]
+Usage: .venv/bin/python tests/listed_bugs.py [NAME ...]
 Each bug is a text replacement in one file of a temporary copy of the checkout; the copy
 is imported first (PYTHONPATH) and the given fast test files run with ``-x``. Prints one
 line per bug (caught or MISSED) and exits non-zero if any bug is missed.
@@ -142,8 +142,8 @@ BUGS = [
     Bug(
         "late teacher's contact margin multiplied",
         "envs/teaching/teacher.py",
-        "c.teacher_contact_margin / (c.teacher_late_factor",
-        "c.teacher_contact_margin * (c.teacher_late_factor",
+        "t.contact_margin / (t.late_factor",
+        "t.contact_margin * (t.late_factor",
         TEACH,
     ),
     Bug(

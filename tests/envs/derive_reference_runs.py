@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Regenerate ``tests/envs/reference_runs.json``: four seeded runs pinned figure for figure.
+"""Regenerate ``reference_runs.json`` (beside this file): four seeded runs, figure for figure.
 
 Each reference run is one ``run_task`` call with the perfect teacher and the task's default
 config (what ``lmds-bench run TASK --arm ARM --seed SEED`` does). The file keeps the whole
@@ -10,8 +10,8 @@ and the run's aggregate metrics. ``tests/envs/test_reference_runs.py`` re-runs t
 and asserts exact equality, so a refactoring that changes any number fails.
 
 Usage:
-    python scripts/derive_reference_runs.py            # run all four, write the file
-    python scripts/derive_reference_runs.py --check    # run all four, compare with the file
+    python tests/envs/derive_reference_runs.py            # run all four, write the file
+    python tests/envs/derive_reference_runs.py --check    # run all four, compare with the file
 """
 
 from __future__ import annotations
@@ -23,11 +23,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-DEFAULT_OUT = REPO / "tests" / "envs" / "reference_runs.json"
+DEFAULT_OUT = Path(__file__).resolve().with_name("reference_runs.json")
 
 #: (task, arm, seed), all with the perfect teacher and the default config.
 RUNS: tuple[tuple[str, str, int], ...] = (
@@ -85,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
         "about": (
             "Reference runs (perfect teacher, default config) pinned by "
             "tests/envs/test_reference_runs.py; regenerate with "
-            "scripts/derive_reference_runs.py. Timings and versions are left out."
+            "tests/envs/derive_reference_runs.py. Timings and versions are left out."
         ),
         "teacher": TEACHER,
         "runs": runs,

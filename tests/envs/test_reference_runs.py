@@ -3,10 +3,11 @@
 ``reference_runs.json`` (next to this file) holds the result documents, without timings
 and versions, of ``reach-obstacle-v1`` (WAM seed 0, KUKA seed 2), ``polish-v1`` (KUKA
 seed 0) and ``lasa-arm-v1`` (KUKA seed 0) with the perfect teacher and the default
-config, derived with ``scripts/derive_reference_runs.py`` before the ``envs`` package was
-reorganised. Each test re-runs one and asserts exact equality of every field: per
-episode success, duration, interventions, points, tracking errors and task metrics, and
-the run's aggregate metrics. Floats compare exactly (the JSON round trip is exact).
+config, derived with ``derive_reference_runs.py`` (also next to this file) before the
+``envs`` package was reorganised. Each test re-runs one and asserts exact equality of
+every field: per episode success, duration, interventions, points, tracking errors and
+task metrics, and the run's aggregate metrics. Floats compare exactly (the JSON round
+trip is exact).
 
 polish-v1 (about 20 s) and reach-obstacle-v1 on KUKA (the same task as on WAM; lasa-arm-v1
 pins the KUKA arm) run with ``-m slow``; the other two run by default.
@@ -27,14 +28,13 @@ from typing import Any
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
 REFERENCE = Path(__file__).with_name("reference_runs.json")
 _SLOW = {("polish-v1", "kuka", 0), ("reach-obstacle-v1", "kuka", 2)}
 
 
 def _derive_module() -> Any:
     spec = importlib.util.spec_from_file_location(
-        "derive_reference_runs", REPO / "scripts" / "derive_reference_runs.py"
+        "derive_reference_runs", Path(__file__).with_name("derive_reference_runs.py")
     )
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Regenerate ``tests/lmds/lasa_fingerprints.json`` from the lasa-rollouts-v4 plan files.
+"""Regenerate ``lasa_fingerprints.json`` (beside this file) from the lasa-rollouts-v4 plans.
 
 The plan files (one JSON per motion, published with the protocol) are the oracle; this
 script derives compact constants from them (seeds, data fingerprints, motion extents and
@@ -9,9 +9,9 @@ constants file holds only hashes and a few scalars, never LASA data or plan posi
 so the default test run needs neither the plans nor a copy of the data.
 
 Usage:
-    python scripts/derive_lasa_fingerprints.py               # check, then write
-    python scripts/derive_lasa_fingerprints.py --check       # compare with the file
-    python scripts/derive_lasa_fingerprints.py --plans DIR --out FILE
+    python tests/lmds/derive_lasa_fingerprints.py            # check, then write
+    python tests/lmds/derive_lasa_fingerprints.py --check    # compare with the file
+    python tests/lmds/derive_lasa_fingerprints.py --plans DIR --out FILE
 """
 
 from __future__ import annotations
@@ -23,15 +23,16 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO))
 
 from lmds import lasa  # noqa: E402
+from lmds._io import atomic_write_bytes  # noqa: E402
 
 # The plan files are not distributed with the repository: only CI places them beside the
 # checkout (this default); elsewhere pass --plans, or the script stops with "not found".
 DEFAULT_PLANS = REPO.parent / "shared" / "lasa-rollouts-v4"
-DEFAULT_OUT = REPO / "tests" / "lmds" / "lasa_fingerprints.json"
+DEFAULT_OUT = Path(__file__).resolve().with_name("lasa_fingerprints.json")
 POSITION_TOL = 1e-12
 
 
@@ -109,7 +110,7 @@ def derive(plans_dir: Path) -> dict:
         "protocol": lasa.PROTOCOL,
         "description": (
             "Derived from the lasa-rollouts-v4 plan files by "
-            "scripts/derive_lasa_fingerprints.py; hashes only, no LASA data. "
+            "tests/lmds/derive_lasa_fingerprints.py; hashes only, no LASA data. "
             "starts_sha256 = lmds.lasa.starts_digest(positions, ids, groups, "
             "reference_demo, sample_index) with positions rounded to 10 decimals; "
             "anchor_seed = lmds.lasa.protocol_seed(motion, 'lasa-rollouts-v2')."
@@ -137,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
             return 1
         print(f"{args.out} matches the {len(lasa.NAMES)} plan files")
         return 0
-    args.out.write_text(text)
+    atomic_write_bytes(args.out, text.encode())
     print(f"checked {len(lasa.NAMES)} plan files against lmds.lasa; wrote {args.out}")
     return 0
 

@@ -24,7 +24,7 @@ from lmds.exceptions import LMDSError, UnknownNameError
 REPO = Path(__file__).resolve().parents[2]
 PLANS_DIR = REPO.parent / "shared" / "lasa-rollouts-v4"
 CONSTANTS = json.loads((Path(__file__).parent / "lasa_fingerprints.json").read_text())
-SCRIPT = REPO / "scripts" / "derive_lasa_fingerprints.py"
+SCRIPT = Path(__file__).with_name("derive_lasa_fingerprints.py")
 TOL = 1e-12
 
 needs_plans = pytest.mark.skipif(
