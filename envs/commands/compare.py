@@ -260,6 +260,8 @@ def _missing_notes(doc: dict[str, Any]) -> list[str]:
                 f"{row['learner']}* has no run on {', '.join(row['missing_strata'])}; "
                 "ranked over the strata it has"
             )
+    for s in doc.get("failed_strata", []):
+        out.append(f"{s['label']}: only failed runs ({s['failed']}); left out")
     return out
 
 

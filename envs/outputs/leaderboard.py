@@ -262,6 +262,17 @@ def _varying(dicts: list[Any]) -> list[str]:
     return [k for k in keys if len({_compact(d.get(k)) for d in ds}) > 1]
 
 
+def _flat(d: Any, prefix: str = "") -> dict[str, Any]:
+    """A nested config as ``{"a.b": value}`` (so a variant names only the leaves that differ)."""
+    out: dict[str, Any] = {}
+    for k, v in (d if isinstance(d, dict) else {}).items():
+        if isinstance(v, dict) and v:
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
 def strata_of(runs: list[dict[str, Any]]) -> list[Stratum]:
     """The stratum of each run (same order)."""
     groups: dict[tuple[str, str, str], list[int]] = defaultdict(list)
@@ -269,10 +280,10 @@ def strata_of(runs: list[dict[str, Any]]) -> list[Stratum]:
         groups[(str(r["task"]), str(r["arm"]), str(r["teacher"]))].append(i)
     out: list[Stratum] = [Stratum("", "", "")] * len(runs)
     for (task, arm, teacher), idx in groups.items():
-        keys = _varying([runs[i].get("config") for i in idx])
+        configs = {i: _flat(runs[i].get("config")) for i in idx}
+        keys = _varying(list(configs.values()))
         for i in idx:
-            cfg = runs[i].get("config") if isinstance(runs[i].get("config"), dict) else {}
-            variant = ",".join(f"{k}={_compact(cfg.get(k))}" for k in keys)
+            variant = ",".join(f"{k}={_compact(configs[i].get(k))}" for k in keys)
             out[i] = Stratum(task, arm, teacher, variant)
     return out
 
@@ -369,7 +380,8 @@ def compare(
         ``shared_strata``; each figure ``{"value", "low", "high"}`` in [0, 1], or None
         where it is undefined) and ``per_stratum`` (per stratum and learner ``runs``,
         ``failed``, ``seeds``, ``solved_rate``, ``evaluation_success`` and
-        ``probability_of_improvement``).
+        ``probability_of_improvement``); ``failed_strata``: the strata whose every
+        run failed (each with ``failed``), left out of the ranking.
 
     Raises:
         UnknownNameError: ``baseline`` is not a learner of the runs (the message lists them).
@@ -379,6 +391,13 @@ def compare(
 
     table = _table(runs)
     everyone = sorted({lab for cells in table.values() for lab in cells})
+    failures = {lab: sum(cs[lab].failed for cs in table.values() if lab in cs) for lab in everyone}
+    # a stratum without one ok run ranks nobody: listed apart, not counted as missing
+    failed_only = [s for s, cells in table.items() if not any(c.seeds for c in cells.values())]
+    failed_strata = [
+        {**s.to_dict(), "failed": sum(c.failed for c in table[s].values())} for s in failed_only
+    ]
+    table = {s: cells for s, cells in table.items() if s not in failed_only}
     learners = [lab for lab in everyone if any(c.get(lab) and c[lab].seeds for c in table.values())]
     if not learners:
         raise ConfigError("no successful run record to rank (every run failed or timed out)")
@@ -409,7 +428,7 @@ def compare(
             "strata": len(have),
             "missing_strata": [s.label for s in table if s not in have],
             "runs": sum(len(c.seeds) for c in cells),
-            "failed": sum(cs[lab].failed for cs in table.values() if lab in cs),
+            "failed": failures[lab],
             "solved_rate": None,
             "evaluation_success": None,
             "iqm": None,
@@ -453,6 +472,7 @@ def compare(
         "reps": reps,
         "baseline": chosen,
         "strata": [s.to_dict() for s in table],
+        "failed_strata": failed_strata,
         "learners": rows,
         "per_stratum": per_stratum,
     }

@@ -146,8 +146,15 @@ def probability_of_improvement(*pairs: np.ndarray, axis: int = -1) -> np.ndarray
         raise ConfigError(f"expected (x, y) pairs of strata, got {len(pairs)} array(s)")
     per = []
     for x, y in zip(pairs[::2], pairs[1::2], strict=True):
-        xa, ya = x[..., :, None], y[..., None, :]
-        per.append(np.mean((xa > ya) + 0.5 * (xa == ya), axis=(-2, -1)))
+        # Mann-Whitney: U = (sum of X's mid-ranks in X + Y) - n (n + 1) / 2 counts the
+        # pairs X wins plus half the ties, in O((n + m) log(n + m)) instead of n m
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        n, m = x.shape[-1], y.shape[-1]
+        batch = np.broadcast_shapes(x.shape[:-1], y.shape[:-1])
+        x, y = np.broadcast_to(x, (*batch, n)), np.broadcast_to(y, (*batch, m))
+        ranks = _sps.rankdata(np.concatenate([x, y], axis=-1), axis=-1)
+        u = np.sum(ranks[..., :n], axis=-1) - n * (n + 1) / 2
+        per.append(u / (n * m))
     return np.mean(np.stack(per), axis=0)
 
 
@@ -214,7 +221,7 @@ def stratified_bootstrap(
         ]
         return statistic(*full, axis=axis)
 
-    cost = sum(s.size for s in samples) + max(s.size for s in samples) ** 2
+    cost = 4 * sum(s.size for s in samples)
     res = _sps.bootstrap(
         [samples[i] for i in free],
         resampled,

@@ -165,15 +165,22 @@ def test_several_stores_failed_runs_and_filters(tmp_path, real_run, capsys):
     )
     failed["error"] = {"type": "WorkerError", "message": "boom", "traceback": []}
     (second / "failed.json").write_text(json.dumps(failed))
+    # a run of another config (a grid variant) whose only run failed: its own stratum
+    stale = {**failed, "config": {**failed["config"], "max_episodes": 99}, "run_key": "e" * 64}
+    (second / "stale.json").write_text(json.dumps(stale))
     js = tmp_path / "cmp.json"
     code, out, _ = _compare(capsys, str(first), str(second), "--reps", "200", "--json", str(js))
     assert code == 0
     doc = json.loads(js.read_text())
-    assert doc["source"]["runs"] == 20 and doc["source"]["failed"] == 1
+    assert doc["source"]["runs"] == 20 and doc["source"]["failed"] == 2
     assert [s["duplicates"] for s in doc["source"]["stores"]] == [0, 2]
     lpv = doc["learners"][-1]
-    assert lpv["learner"] == "lpv" and lpv["rank"] is None and lpv["failed"] == 1
+    assert lpv["learner"] == "lpv" and lpv["rank"] is None
     assert "lpv: every run failed; not ranked" in out
+    assert len(doc["strata"]) == 2 and doc["learners"][0]["missing_strata"] == []
+    assert [(s["variant"], s["failed"]) for s in doc["failed_strata"]] == [("max_episodes=99", 1)]
+    assert "reach-obstacle-v1 / wam / perfect / max_episodes=99: only failed runs (1)" in out
+    assert lpv["failed"] == 2
     code, out, _ = _compare(capsys, str(first), str(second), "--tasks", "polish-v1", "--reps", "50")
     assert code == 0 and "reach-obstacle-v1" not in out and "polish-v1 / wam / perfect" in out
 
