@@ -38,14 +38,14 @@ def measure(arm: str, mode: str, seed: int, duration: float, settle: float) -> d
     env = TaskEnv(task, seed=seed)
     env.reset(task.attractor + 0.02 * task.normal)
     path = task.intent(task.attractor).path
-    speed = task.config.teacher_speed
+    speed = task.config.teacher.speed
     dt = env.controller.config.control_dt
     forces, contact, deflection = [], [], []
     n = task.normal
     for k in range(int(duration / dt)):
         x = env.ee_position
         v = (
-            path.pursuit_velocity(x, speed, task.config.teacher_lookahead)
+            path.pursuit_velocity(x, speed, task.config.teacher.lookahead)
             if k * dt > 1.5
             else 0 * x
         )

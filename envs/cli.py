@@ -8,6 +8,7 @@ Subcommands:
     sweep   the runs of a TOML/JSON spec, resumable, on a process pool or Ray
     report  a markdown page with PNG plots from the JSON results in a folder
     compare rank the learners of result stores, with 95 % bootstrap intervals
+    table   one table of stored runs or LASA rows, grouped, with chosen figures
 
 Exit status, the same for every subcommand:
     0    success
@@ -45,6 +46,8 @@ from envs.commands.common import (
 from envs.commands.compare import add_compare
 from envs.commands.suite import add_suite, summarise_suite
 from envs.commands.sweep import add_sweep
+from envs.commands.table import add_table
+from envs.robot.arms import arm_names
 
 __all__ = ["build_parser", "main", "summarise_suite"]
 
@@ -82,8 +85,11 @@ def _add_lasa(sub: argparse._SubParsersAction) -> None:
         action="append",
         default=[],
         help=(
-            "override a GP-MDS setting (repeatable). Keys and defaults: "
-            + ", ".join(f"{k}={v}" for k, v in vars(d).items())
+            "override a setting (repeatable). Keys and defaults: "
+            + ", ".join(
+                [f"gpmds.{k}={v}" for k, v in d.gpmds.to_dict().items()]
+                + [f"gain={d.gain}", f"original={d.original}"]
+            )
         ),
     )
     p.add_argument(
@@ -153,7 +159,7 @@ def _cmd_lasa(args: argparse.Namespace) -> int:
         )
     check_output_paths([("--json", args.json), ("--rerun", args.rerun)], [("--plots", args.plots)])
     eprint(f"LASA benchmark (lasa-rollouts-v4): {len(names)} shape(s), {args.workers} worker(s)")
-    eprint(f"settings: {vars(settings)}")
+    eprint(f"settings: {settings.to_dict()}")
     eprint(f"learner: {learner} {resolved}")
     print(TABLE_HEADER, flush=True)
     t0 = time.perf_counter()
@@ -195,7 +201,7 @@ def _cmd_lasa(args: argparse.Namespace) -> int:
     print(f"wall time {wall:.1f} s")
     doc = {
         "protocol": lasa.PROTOCOL,
-        "settings": vars(settings),
+        "settings": settings.to_dict(),
         "learner": learner,
         "learner_settings": resolved,
         "results": results,
@@ -274,7 +280,9 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
         epilog=TASK_EPILOG,
     )
     p.add_argument("task", help="task name (see `lmds-bench list`)")
-    p.add_argument("--arm", help="wam or kuka (default: the task's default arm)")
+    p.add_argument(
+        "--arm", help=f"one of {', '.join(arm_names())} (default: the task's default arm)"
+    )
     p.add_argument(
         "--seed",
         type=non_negative_int,
@@ -385,7 +393,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="lmds-bench",
         description=(
             "Incremental motion learning with Locally Modulated Dynamical Systems (GP-MDS): "
-            "the LASA benchmark and MuJoCo tasks on 7-DoF arms (list, run, suite, sweep, report)."
+            "the LASA benchmark and MuJoCo tasks on 7-DoF arms (list, run, suite, sweep, report, "
+            "compare, table)."
         ),
         epilog=EXIT_EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -398,6 +407,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_sweep(sub)
     _add_report(sub)
     add_compare(sub)
+    add_table(sub)
     return parser
 
 

@@ -18,15 +18,16 @@ from lmds.exceptions import (
     UnknownNameError,
     WorkerError,
 )
-from lmds.gpmds import GPMDS, Hyperparameters, ModulationParameters
+from lmds.gpmds import GPMDS, ModulationParameters
 from lmds.rollout import RolloutResult, RolloutStatus, rollout
+from lmds.settings import GPMDSSettings
 
 __version__ = "0.1.0"
 
 __all__ = [
     "GPMDS",
     "DynamicalSystem",
-    "Hyperparameters",
+    "GPMDSSettings",
     "InvalidInputError",
     "LMDSError",
     "LearnerLoadError",

@@ -47,7 +47,7 @@ def save(model: GPMDS, path: str | os.PathLike[str]) -> None:
         "format": FORMAT_NAME,
         "version": FORMAT_VERSION,
         "original": model.original.to_dict(),
-        "hyperparameters": model.hyperparameters._asdict(),
+        "hyperparameters": model.hyperparameters.to_dict(),
     }
     buf = io.BytesIO()
     np.savez(
@@ -68,7 +68,7 @@ def load(cls: type[GPMDS], path: str | os.PathLike[str], fields: Sequence[str]) 
     Args:
         cls: the model class, called with the original dynamics and the settings.
         path: the .npz file.
-        fields: the names of the settings (``Hyperparameters._fields``).
+        fields: the names of the settings (``GPMDSSettings.names()``).
 
     Returns:
         The model, bit for bit as saved.

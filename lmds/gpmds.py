@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import math
 import os
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -61,8 +61,9 @@ from lmds._modulation import MIN_SPEED, ModulationShape, rodrigues_apply
 from lmds._validation import as_point, as_points, positive_scalar
 from lmds.dynamics import DynamicalSystem
 from lmds.exceptions import InvalidInputError
+from lmds.settings import GPMDSSettings
 
-__all__ = ["FORMAT_VERSION", "GPMDS", "MIN_SPEED", "Hyperparameters", "ModulationParameters"]
+__all__ = ["FORMAT_VERSION", "GPMDS", "MIN_SPEED", "ModulationParameters"]
 
 
 class ModulationParameters(NamedTuple):
@@ -77,80 +78,45 @@ class ModulationParameters(NamedTuple):
     kappa: float
 
 
-class Hyperparameters(NamedTuple):
-    """Kernel and selection settings of a :class:`GPMDS` model (see its constructor)."""
-
-    lengthscale: float
-    signal_var: float
-    noise_var: float
-    angle_tol: float
-    speed_tol: float | None
-    min_attractor_distance: float
-    identity_radius: float
-    kappa_floor: float
-    kappa_max: float
-    max_speed: float | None
-
-
 class GPMDS(OnOriginalWithGP):
     """A dynamical system reshaped by a GP-learned local modulation.
 
     Args:
         original: the original dynamics f, a :class:`lmds.dynamics.DynamicalSystem`.
-        lengthscale: kernel lengthscale l [u] (the squared-exponential lengthscale
-            with the same curvature; the kernel's support is ~4.47 l in 2-D/3-D).
-        signal_var: kernel signal variance sigma_f^2 (dimensionless).
-        noise_var: observation noise variance sigma_n^2 (dimensionless).
-        angle_tol: selection threshold on the rotation error [rad] (norm of the
-            difference of rotation parameters).
-        speed_tol: selection threshold on the kappa error, or None to select on
-            the rotation only.
-        min_attractor_distance: r0 [u], >= 0; training pairs closer than this to x*
-            are dropped, and the modulation reaches full strength at this distance.
-            0 switches the protection of the attractor off (see the module notes).
-        kappa_floor: lower bound of kappa, in (-1, 0).
-        identity_radius: M == I exactly for ``|x - x*| <= identity_radius`` [u];
-            default ``min_attractor_distance / 2``; must be in
-            [0, min_attractor_distance), or 0 when min_attractor_distance is 0.
-        kappa_max: training targets of kappa are clipped to
-            [kappa_floor, kappa_max].
-        max_speed: optional cap on |g(x)| [u/s] that keeps the direction.
+        settings: the kernel, selection and modulation settings
+            (:class:`lmds.GPMDSSettings`, whose docstring gives every field's unit and
+            range; default: its defaults, the LASA benchmark's, for positions and
+            velocities normalised to unit maximum norm).
+        **overrides: fields of ``settings`` to change (``lengthscale=0.05``, ...).
+            ``min_attractor_distance = 0`` switches the protection of the attractor
+            off (see the module notes).
 
-    The defaults are the LASA benchmark's, for positions and velocities normalised
-    to unit maximum norm.
+    Raises:
+        InvalidInputError: an unknown setting (the message lists the valid ones), a bad
+            value, or an original of dimension < 2.
     """
+
+    #: The type of this learner's settings (the registry lists its fields).
+    settings_type = GPMDSSettings
 
     def __init__(
         self,
         original: DynamicalSystem,
-        *,
-        lengthscale: float = 0.15,
-        signal_var: float = 1.0,
-        noise_var: float = 0.1,
-        angle_tol: float = 0.1,
-        speed_tol: float | None = 0.2,
-        min_attractor_distance: float = 0.05,
-        kappa_floor: float = -0.9,
-        identity_radius: float | None = None,
-        kappa_max: float = 10.0,
-        max_speed: float | None = None,
+        settings: GPMDSSettings | None = None,
+        **overrides: Any,
     ) -> None:
+        s = _settings(settings, overrides)
         self._set_original(original)
         if self._dim < 2:
             raise InvalidInputError(f"GP-MDS needs dim >= 2, got {self._dim}")
         self._p = rotations.num_params(self._dim)
         self._shape = ModulationShape(
-            original, min_attractor_distance, identity_radius, kappa_floor, kappa_max
+            original, s.min_attractor_distance, s.identity_radius, s.kappa_floor, s.kappa_max
         )
         self._r_id = self._shape.r_id
-        self._sel = {
-            "angle_tol": positive_scalar(angle_tol, "angle_tol", allow_zero=True),
-            "speed_tol": None
-            if speed_tol is None
-            else positive_scalar(speed_tol, "speed_tol", allow_zero=True),
-        }
-        self._max_speed = None if max_speed is None else positive_scalar(max_speed, "max_speed")
-        self._gp = IncrementalGP(self._dim, self._p + 1, lengthscale, signal_var, noise_var)
+        self._sel = {"angle_tol": s.angle_tol, "speed_tol": s.speed_tol}
+        self._max_speed = s.max_speed
+        self._gp = IncrementalGP(self._dim, self._p + 1, s.lengthscale, s.signal_var, s.noise_var)
 
     # ------------------------------------------------------------------ properties
     @property
@@ -164,10 +130,10 @@ class GPMDS(OnOriginalWithGP):
         return _frozen(self._gp.Y[: self._gp.n])
 
     @property
-    def hyperparameters(self) -> Hyperparameters:
-        """The current settings."""
+    def hyperparameters(self) -> GPMDSSettings:
+        """The current settings (``identity_radius`` resolved to its value)."""
         gp = self._gp
-        return Hyperparameters(
+        return GPMDSSettings(
             lengthscale=gp.lengthscale,
             signal_var=gp.sf2,
             noise_var=gp.sn2,
@@ -393,7 +359,7 @@ class GPMDS(OnOriginalWithGP):
         Returns:
             The model, bit for bit as saved.
         """
-        return _gpmds_io.load(cls, path, Hyperparameters._fields)
+        return _gpmds_io.load(cls, path, GPMDSSettings.names())
 
     def __repr__(self) -> str:
         return (
@@ -406,3 +372,14 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     out = a.copy()
     out.setflags(write=False)
     return out
+
+
+def _settings(settings: GPMDSSettings | None, overrides: dict[str, Any]) -> GPMDSSettings:
+    """``settings`` (default: :class:`GPMDSSettings`'s) with ``overrides`` applied."""
+    if settings is None:
+        settings = GPMDSSettings()
+    elif not isinstance(settings, GPMDSSettings):
+        raise InvalidInputError(
+            f"settings must be an lmds.GPMDSSettings, got {type(settings).__name__}"
+        )
+    return settings.replace(**overrides) if overrides else settings

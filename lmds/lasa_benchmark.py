@@ -43,14 +43,15 @@ import numpy as np
 
 from lmds import lasa
 from lmds._parallel import map_ordered
+from lmds._validation import positive_scalar
 from lmds.dynamics import DynamicalSystem, LinearDS
 from lmds.exceptions import InvalidInputError
-from lmds.gpmds import GPMDS
 from lmds.learners import Learner, describe, make, resolve_settings
 from lmds.learners.stability import check_stability, grid_starts
 from lmds.metrics import dtw_distance, mean_reference_distance, swept_error_area, velocity_mse
 from lmds.originals import check_original, fit_original
 from lmds.rollout import RolloutResult, rollout
+from lmds.settings import GPMDSSettings
 
 #: The methods of a default run: the default learner, then the linear baseline.
 METHODS = ("gpmds", "linear")
@@ -66,46 +67,60 @@ STABILITY_ATTRACTOR_TOL = 0.05
 
 @dataclass(frozen=True)
 class LasaSettings:
-    """GP-MDS settings of the benchmark: one default for all 30 shapes (normalised units).
+    """Settings of the benchmark: one default for all 30 shapes (normalised units).
 
-    Attributes mirror the :class:`lmds.gpmds.GPMDS` keyword arguments; ``gain``
-    is the gain of the linear original dynamics [1/s]; ``original`` is the kind of
-    original DS the learner reshapes (:data:`lmds.originals.ORIGINALS`: ``linear``, or
-    one fitted to the shape's training demos before the learner sees them).
+    Attributes:
+        gpmds: the GP-MDS settings (:class:`lmds.GPMDSSettings`; its defaults are this
+            benchmark's), the defaults of ``gpmds`` and ``gpmds-dense`` (override keys
+            ``gpmds.lengthscale`` ...).
+        gain: the gain of the linear original dynamics [1/s].
+        original: the kind of original DS the learner reshapes
+            (:data:`lmds.originals.ORIGINALS`: ``linear``, or one fitted to the shape's
+            training demos before the learner sees them).
     """
 
-    lengthscale: float = 0.15
-    signal_var: float = 1.0
-    noise_var: float = 0.1
-    angle_tol: float = 0.1
-    speed_tol: float | None = 0.2
-    min_attractor_distance: float = 0.05
-    kappa_floor: float = -0.9
+    gpmds: GPMDSSettings = dataclasses.field(default_factory=GPMDSSettings)
     gain: float = 1.0
     original: str = "linear"
 
     def __post_init__(self) -> None:
-        # Build one model, so a bad value fails here with GPMDS's typed error,
-        # before any shape is run.
+        if not isinstance(self.gpmds, GPMDSSettings):
+            raise InvalidInputError(
+                f"gpmds must be an lmds.GPMDSSettings, got {type(self.gpmds).__name__}"
+            )
         check_original(self.original)
-        GPMDS(LinearDS(np.zeros(2), gain=self.gain), **self.gpmds_kwargs())
+        positive_scalar(self.gain, "gain")
 
     def gpmds_kwargs(self) -> dict[str, Any]:
-        """The keyword arguments for :class:`GPMDS`."""
-        kw = dataclasses.asdict(self)
-        kw.pop("gain")
-        kw.pop("original")
-        return kw
+        """The GP-MDS settings as keyword arguments of :class:`GPMDS`."""
+        return self.gpmds.to_dict()
+
+    @classmethod
+    def keys(cls) -> tuple[str, ...]:
+        """Every override key: ``gpmds.<field>`` for the GP-MDS settings, then the rest."""
+        return (*(f"gpmds.{n}" for n in GPMDSSettings.names()), "gain", "original")
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-able dict: ``{"gpmds": {...}, "gain": ..., "original": ...}``."""
+        return {"gpmds": self.gpmds.to_dict(), "gain": self.gain, "original": self.original}
 
     def replace(self, **changes: Any) -> LasaSettings:
-        """A copy with some fields changed; unknown names raise InvalidInputError."""
-        valid = {f.name for f in dataclasses.fields(self)}
-        unknown = sorted(set(changes) - valid)
-        if unknown:
+        """A copy with some settings changed, by their keys (:meth:`keys`).
+
+        Raises:
+            InvalidInputError: an unknown key (the message lists the valid ones; a bare
+                GP-MDS field name points to its ``gpmds.`` key) or a bad value.
+        """
+        valid = self.keys()
+        bad = [k for k in changes if k not in valid]
+        if bad:
+            hint = f" (did you mean gpmds.{bad[0]}?)" if bad[0] in GPMDSSettings.names() else ""
             raise InvalidInputError(
-                f"unknown LASA setting(s) {unknown}; valid: {', '.join(sorted(valid))}"
+                f"unknown LASA setting {bad[0]!r}{hint}; valid: {', '.join(valid)}"
             )
-        return dataclasses.replace(self, **changes)
+        gp = {k[6:]: v for k, v in changes.items() if k.startswith("gpmds.")}
+        top = {k: v for k, v in changes.items() if not k.startswith("gpmds.")}
+        return dataclasses.replace(self, gpmds=self.gpmds.replace(**gp), **top)
 
 
 @dataclass
@@ -160,12 +175,9 @@ def lasa_original(
 ) -> tuple[DynamicalSystem, float]:
     """The original DS of one shape: ``settings.original`` fitted to its training demos.
 
-    ``linear`` is ``f(x) = -gain x`` (no fit); a learned kind is fitted to every pair
-    of the protocol's training demos (:func:`lmds.originals.fit_original`, seed 0), in
-    normalised units with the target at the origin.
-
-    Returns:
-        The original and its fitting wall time [s] (0 for ``linear``).
+    ``linear`` is ``f(x) = -gain x``; a learned kind is fitted to every training pair
+    (:func:`lmds.originals.fit_original`, seed 0), normalised units, target at 0.
+    Returns the original and its fitting wall time [s] (0 for ``linear``).
     """
     if settings.original == "linear":
         return LinearDS(np.zeros(2), gain=settings.gain), 0.0
@@ -176,8 +188,7 @@ def lasa_original(
 
 
 def method_name(learner: str, settings: LasaSettings = LasaSettings()) -> str:
-    """The method name of ``learner``'s results: the name itself on the linear original,
-    ``"LEARNER@ORIGINAL"`` on a learned one (``gpmds@seds``)."""
+    """``learner`` on the linear original, ``"LEARNER@ORIGINAL"`` (``gpmds@seds``) else."""
     return learner if settings.original == "linear" else f"{learner}@{settings.original}"
 
 

@@ -242,7 +242,7 @@ def plan(spec: SweepSpec) -> list[Job]:
     Raises:
         UnknownNameError, ConfigError: an unknown task, arm, teacher or key, or a bad value.
     """
-    from envs.tasks.config import config_to_dict
+    from envs.tasks.config import config_to_dict, key_names
     from envs.tasks.registry import all_names, get, make_task
     from envs.teaching.teacher import PROFILES
 
@@ -265,7 +265,7 @@ def plan(spec: SweepSpec) -> list[Job]:
         raise ConfigError(
             f"learner_settings for {', '.join(stray)}, which 'learners' does not list"
         )
-    fields = {t: set(get(t).config_class.__dataclass_fields__) for t in tasks}
+    fields = {t: set(key_names(get(t).config_class)) for t in tasks}
     keys = set(spec.overrides) | set(spec.grid)
     unknown = sorted(keys - set().union(*fields.values()))
     if unknown:

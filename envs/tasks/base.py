@@ -20,16 +20,19 @@ from envs.robot.arms import ARMS
 from envs.robot.controller import WORKSPACES
 from envs.robot.scene import SceneConfig
 from envs.tasks.paths import ReferencePath
+from lmds.settings import GPMDSSettings
 
 if TYPE_CHECKING:
     from envs.robot.scene import SceneNames
 
 __all__ = [
+    "TASK_GPMDS",
     "Intent",
     "StartBoxConfig",
     "StepInfo",
     "Task",
     "TaskConfig",
+    "TeacherConfig",
     "Tracker",
 ]
 
@@ -38,6 +41,66 @@ FLANGE_RADIUS = 0.05
 
 MAX_ACTION = 1.0
 """Largest action component [m/s] :meth:`TaskEnv.step` accepts."""
+
+
+def _positive(obj: Any, *names: str) -> None:
+    for name in names:
+        v = getattr(obj, name)
+        if not (math.isfinite(v) and v > 0):
+            raise ConfigError(f"{name} must be a positive finite number, got {v!r}")
+
+
+def _nonnegative(obj: Any, *names: str) -> None:
+    for name in names:
+        v = getattr(obj, name)
+        if not (math.isfinite(v) and v >= 0):
+            raise ConfigError(f"{name} must be a non-negative finite number, got {v!r}")
+
+
+@dataclass(frozen=True)
+class TeacherConfig:
+    """How the scripted teacher corrects (override keys ``teacher.tolerance`` ...).
+
+    Attributes:
+        tolerance: deviation from the intent [m] beyond which the teacher takes over.
+        contact_margin: arm-obstacle clearance [m] below which it takes over.
+        correction_time: longest single correction [s].
+        budget: teacher time allowed per episode [s].
+        speed: speed along the intent [m/s].
+        lookahead: pure-pursuit lookahead along the intent [m].
+        noise: velocity noise std of the ``noisy`` profile, per axis [m/s].
+        late_factor: the ``late`` profile waits for this multiple of the tolerance (and
+            of the contact margin's complement) before it intervenes.
+        late_blend: the ``late`` profile commands this fraction of the intent's velocity
+            plus the rest of the policy's (a partial correction).
+    """
+
+    tolerance: float = 0.015
+    contact_margin: float = 0.02
+    correction_time: float = 4.0
+    budget: float = 12.0
+    speed: float = 0.12
+    lookahead: float = 0.02
+    noise: float = 0.01
+    late_factor: float = 2.0
+    late_blend: float = 0.6
+
+    def __post_init__(self) -> None:
+        _positive(self, "tolerance", "correction_time", "speed", "lookahead", "late_factor")
+        _nonnegative(self, "contact_margin", "budget", "noise")
+        if not 0.0 < self.late_blend <= 1.0:
+            raise ConfigError(f"late_blend must be in (0, 1], got {self.late_blend}")
+
+
+TASK_GPMDS = GPMDSSettings(
+    lengthscale=0.04,
+    noise_var=0.01,
+    angle_tol=0.15,
+    speed_tol=0.2,
+    min_attractor_distance=0.015,
+    kappa_max=3.0,
+)
+"""The arm tasks' GP-MDS settings (world units, [m]); ``max_speed`` is the task's."""
 
 
 @dataclass(frozen=True)
@@ -52,25 +115,13 @@ class TaskConfig:
         control_mode: controller mode, ``"position"`` or ``"torque"``.
         ds_gain: gain of the linear original DS [1/s].
         ds_max_speed: speed cap of the original DS [m/s].
-        lengthscale: GP-MDS kernel lengthscale [m].
-        signal_var: GP-MDS signal variance.
-        noise_var: GP-MDS noise variance.
-        angle_tol: GP-MDS selection threshold on the rotation [rad].
-        speed_tol: GP-MDS selection threshold on kappa.
-        min_attractor_distance: GP-MDS r0 [m]: no data, and M = I, close to the attractor.
-        kappa_max: upper clip of the kappa training targets.
-        max_speed: speed cap of the reshaped DS [m/s].
-        teacher_tolerance: deviation from the intent [m] beyond which the teacher takes over.
-        teacher_contact_margin: arm-obstacle clearance [m] below which it takes over.
-        teacher_correction_time: longest single correction [s].
-        teacher_budget: teacher time allowed per episode [s].
-        teacher_speed: speed along the intent [m/s].
-        teacher_lookahead: pure-pursuit lookahead along the intent [m].
-        teacher_noise: velocity noise std of the ``noisy`` profile, per axis [m/s].
-        teacher_late_factor: the ``late`` profile waits for this multiple of the tolerance
-            (and of the contact margin's complement) before it intervenes.
-        teacher_late_blend: the ``late`` profile commands this fraction of the intent's
-            velocity plus the rest of the policy's (a partial correction).
+        max_speed: speed cap of the policy, the reshaped DS [m/s] (GP-MDS's
+            ``max_speed``; the gymnasium action bound).
+        gpmds: the GP-MDS settings (:class:`lmds.GPMDSSettings`, world units: [m],
+            [m/s]), the defaults of the GP learners; keys ``gpmds.lengthscale`` ...
+            (``gpmds.max_speed`` is ``max_speed``).
+        teacher: the teacher's settings (:class:`TeacherConfig`); keys
+            ``teacher.tolerance`` ...
         record_every: keep one correction pair every this many control steps (2 ms each).
         stall_speed: an episode ends as failed when the end effector moves slower than
             this [m/s] for ``stall_time`` without having succeeded.
@@ -83,58 +134,26 @@ class TaskConfig:
     control_mode: str = "position"
     ds_gain: float = 1.5
     ds_max_speed: float = 0.15
-    lengthscale: float = 0.04
-    signal_var: float = 1.0
-    noise_var: float = 0.01
-    angle_tol: float = 0.15
-    speed_tol: float = 0.2
-    min_attractor_distance: float = 0.015
-    kappa_max: float = 3.0
     max_speed: float = 0.2
-    teacher_tolerance: float = 0.015
-    teacher_contact_margin: float = 0.02
-    teacher_correction_time: float = 4.0
-    teacher_budget: float = 12.0
-    teacher_speed: float = 0.12
-    teacher_lookahead: float = 0.02
-    teacher_noise: float = 0.01
-    teacher_late_factor: float = 2.0
-    teacher_late_blend: float = 0.6
+    gpmds: GPMDSSettings = TASK_GPMDS
+    teacher: TeacherConfig = TeacherConfig()
     record_every: int = 10
     stall_speed: float = 0.002
     stall_time: float = 1.0
 
+    fixed_keys: ClassVar[dict[str, str]] = {
+        "gpmds.max_speed": "GP-MDS's speed cap is the task's max_speed; set max_speed"
+    }
+
     def __post_init__(self) -> None:
-        positive = (
-            "time_limit",
-            "ds_gain",
-            "ds_max_speed",
-            "lengthscale",
-            "signal_var",
-            "noise_var",
-            "kappa_max",
-            "max_speed",
-            "teacher_tolerance",
-            "teacher_correction_time",
-            "teacher_speed",
-            "teacher_lookahead",
-            "teacher_late_factor",
-            "stall_time",
-        )
-        self._require_positive(*positive)
-        self._require_nonnegative(
-            "angle_tol",
-            "speed_tol",
-            "min_attractor_distance",
-            "teacher_contact_margin",
-            "teacher_budget",
-            "teacher_noise",
-            "stall_speed",
-        )
-        if not 0.0 < self.teacher_late_blend <= 1.0:
-            raise ConfigError(
-                f"teacher_late_blend must be in (0, 1], got {self.teacher_late_blend}"
-            )
+        self._require_positive("time_limit", "ds_gain", "ds_max_speed", "max_speed", "stall_time")
+        self._require_nonnegative("stall_speed")
+        if not isinstance(self.gpmds, GPMDSSettings):
+            raise ConfigError(f"gpmds must be an lmds.GPMDSSettings, got {self.gpmds!r}")
+        if self.gpmds.max_speed is not None:
+            raise ConfigError(self.fixed_keys["gpmds.max_speed"])
+        if not isinstance(self.teacher, TeacherConfig):
+            raise ConfigError(f"teacher must be a TeacherConfig, got {self.teacher!r}")
         if self.max_episodes < 1:
             raise ConfigError(f"max_episodes must be >= 1, got {self.max_episodes}")
         if self.record_every < 1:
@@ -149,17 +168,11 @@ class TaskConfig:
     # The field checks every task config shares (each raises ConfigError naming the field).
     def _require_positive(self, *names: str) -> None:
         """Raise ConfigError unless each named field is a positive finite number."""
-        for name in names:
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ConfigError(f"{name} must be a positive finite number, got {v!r}")
+        _positive(self, *names)
 
     def _require_nonnegative(self, *names: str) -> None:
         """Raise ConfigError unless each named field is a non-negative finite number."""
-        for name in names:
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ConfigError(f"{name} must be a non-negative finite number, got {v!r}")
+        _nonnegative(self, *names)
 
     def _require_ranges(self, *names: str) -> None:
         """Raise ConfigError unless each named field is a finite ``(low, high)``, low <= high."""
@@ -318,18 +331,10 @@ class Task(ABC):
         return GPMDS(self.original_ds(), **self.gpmds_settings())
 
     def gpmds_settings(self) -> dict[str, Any]:
-        """The config's GP-MDS settings (the defaults of ``gpmds`` and ``gpmds-dense``)."""
+        """The config's GP-MDS settings with the task's ``max_speed`` (the defaults of the
+        GP learners), as keyword arguments."""
         c = self.config
-        return {
-            "lengthscale": c.lengthscale,
-            "signal_var": c.signal_var,
-            "noise_var": c.noise_var,
-            "angle_tol": c.angle_tol,
-            "speed_tol": c.speed_tol,
-            "min_attractor_distance": c.min_attractor_distance,
-            "kappa_max": c.kappa_max,
-            "max_speed": c.max_speed,
-        }
+        return {**c.gpmds.to_dict(), "max_speed": c.max_speed}
 
     def make_learner(
         self, name: str = "gpmds", settings: dict[str, Any] | None = None

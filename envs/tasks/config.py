@@ -10,7 +10,7 @@ from typing import Any, TypeVar
 
 from envs.exceptions import ConfigError
 
-__all__ = ["config_keys", "config_to_dict", "load_overrides", "override"]
+__all__ = ["config_keys", "config_to_dict", "key_names", "load_overrides", "override"]
 
 C = TypeVar("C")
 
@@ -74,13 +74,63 @@ def _coerce(value: Any, default: Any, key: str) -> Any:
     raise ConfigError(f"{key} cannot be overridden")  # pragma: no cover
 
 
+def _nested(cls: type) -> dict[str, type]:
+    """The fields of config class ``cls`` that are settings dataclasses themselves
+    (``gpmds``, ``teacher``): name -> their type."""
+    defaults = cls()
+    return {
+        f.name: type(getattr(defaults, f.name))
+        for f in dataclasses.fields(cls)
+        if dataclasses.is_dataclass(getattr(defaults, f.name))
+    }
+
+
+def key_names(cls: type) -> list[str]:
+    """Every override key of config class ``cls``, in field order: a plain field's name,
+    ``group.field`` for the fields of a nested settings group (``gpmds.lengthscale``),
+    except the keys the class fixes (``cls.fixed_keys``)."""
+    nested = _nested(cls)
+    fixed = getattr(cls, "fixed_keys", {})
+    out: list[str] = []
+    for f in dataclasses.fields(cls):
+        if f.name in nested:
+            out += [f"{f.name}.{g.name}" for g in dataclasses.fields(nested[f.name])]
+        else:
+            out.append(f.name)
+    return [k for k in out if k not in fixed]
+
+
+def _flatten(overrides: dict[str, Any], nested: dict[str, type]) -> dict[str, Any]:
+    """``{"gpmds": {"lengthscale": 0.05}}`` as ``{"gpmds.lengthscale": 0.05}``."""
+    out: dict[str, Any] = {}
+    for key, value in overrides.items():
+        if key in nested and isinstance(value, dict):
+            out.update({f"{key}.{k}": v for k, v in value.items()})
+        else:
+            out[key] = value
+    return out
+
+
+def _hint(key: str, valid: list[str]) -> str:
+    """A "did you mean" for a key that moved into a group (``lengthscale`` ->
+    ``gpmds.lengthscale``, ``teacher_speed`` -> ``teacher.speed``)."""
+    for k in valid:
+        group, _, name = k.partition(".")
+        if name and key in (name, f"{group}_{name}"):
+            return f" (did you mean {k}?)"
+    return ""
+
+
 def override(config: C, overrides: dict[str, Any] | None) -> C:
     """A copy of the frozen dataclass ``config`` with fields replaced, each type-checked.
 
     Args:
         config: a frozen config dataclass instance.
-        overrides: field name -> new value (JSON types: numbers, strings, booleans,
-            lists). Values are converted to the type of the field's default.
+        overrides: key -> new value (JSON types: numbers, strings, booleans, lists), the
+            keys of :func:`key_names`: a field's name, or ``group.field`` for a field of
+            a nested settings group (``gpmds.lengthscale``, ``teacher.speed``; a group
+            may also be given as an object, ``{"gpmds": {"lengthscale": 0.05}}``).
+            Values are converted to the type of the field's default.
 
     Returns:
         The new config (its ``__post_init__`` validation has run).
@@ -91,18 +141,46 @@ def override(config: C, overrides: dict[str, Any] | None) -> C:
     """
     if not overrides:
         return config
-    fields = {f.name: f for f in dataclasses.fields(config)}  # type: ignore[arg-type]
-    unknown = sorted(set(overrides) - set(fields))
+    cls = type(config)
+    nested = _nested(cls)
+    overrides = _flatten(overrides, nested)
+    valid = key_names(cls)
+    unknown = sorted(set(overrides) - set(valid))
     if unknown:
+        fixed = getattr(cls, "fixed_keys", {})
+        if unknown[0] in fixed:
+            raise ConfigError(f"{unknown[0]} cannot be set: {fixed[unknown[0]]}")
         raise ConfigError(
-            f"unknown config key(s) {', '.join(unknown)} for {type(config).__name__}; "
-            f"valid: {', '.join(fields)}"
+            f"unknown config key(s) {', '.join(unknown)}{_hint(unknown[0], valid)} for "
+            f"{cls.__name__}; valid: {', '.join(valid)}"
         )
-    defaults = type(config)()  # type: ignore[call-arg]
-    values = {}
+    defaults = cls()  # type: ignore[call-arg]
+    values: dict[str, Any] = {}
+    groups: dict[str, dict[str, Any]] = {}
     for key, value in overrides.items():
-        values[key] = _coerce(value, getattr(defaults, key), key)
+        group, _, name = key.partition(".")
+        if name:
+            f = {g.name: g for g in dataclasses.fields(nested[group])}[name]
+            default = getattr(getattr(defaults, group), name)
+            groups.setdefault(group, {})[name] = _coerce_field(value, default, f, key)
+        else:
+            values[key] = _coerce(value, getattr(defaults, key), key)
+    for group, changes in groups.items():
+        try:
+            values[group] = dataclasses.replace(getattr(config, group), **changes)
+        except (ConfigError, ValueError, TypeError) as exc:  # the group's own check,
+            raise ConfigError(f"{group}.{exc}") from exc  # whose message starts with the field
     return dataclasses.replace(config, **values)  # type: ignore[type-var]
+
+
+def _coerce_field(value: Any, default: Any, f: dataclasses.Field, key: str) -> Any:
+    """As :func:`_coerce`, where a field annotated ``float | None`` also takes null."""
+    optional = "None" in str(f.type)
+    if value is None and optional:
+        return None
+    if default is None:
+        return _number(value, key)
+    return _coerce(value, default, key)
 
 
 def config_to_dict(config: Any) -> dict[str, Any]:
@@ -169,23 +247,35 @@ def _attribute_docs(cls: type) -> dict[str, str]:
 
 
 def config_keys(cls: type) -> list[str]:
-    """One line per field of a config class: ``key: type = default  meaning [unit]``.
+    """One line per override key of a config class: ``key: type = default  meaning [unit]``.
 
     The default is printed as JSON (the form ``--set key=VALUE`` takes: ``null``,
     ``[0.5, 0.1, 0.3]``, ``"online"``); the meaning and unit come from the class's
-    ``Attributes`` docstring section (and its bases').
+    ``Attributes`` docstring section (and its bases'), a nested group's from its own
+    class (field metadata or ``Attributes``).
     """
     defaults = cls()
     docs = _attribute_docs(cls)
+    nested = _nested(cls)
+    for group, sub in nested.items():
+        sub_docs = _attribute_docs(sub)
+        for f in dataclasses.fields(sub):
+            text = sub_docs.get(f.name) or f.metadata.get("doc", "")
+            unit = f.metadata.get("unit", "")
+            docs[f"{group}.{f.name}"] = text + (f" [{unit}]" if unit and "[" not in text else "")
     lines = []
-    for f in dataclasses.fields(cls):
-        value = getattr(defaults, f.name)
+    for key in key_names(cls):
+        group, _, name = key.partition(".")
+        value = getattr(getattr(defaults, group), name) if name else getattr(defaults, key)
         shown = json.dumps(list(value) if isinstance(value, tuple) else value)
         shown = shown.replace("], [", "],[") if len(shown) > 60 else shown
         if len(shown) > 60:
             shown = shown[:57] + "..."
-        text = docs.get(f.name, "")
-        lines.append(f"{f.name}: {_type_name(value)} = {shown}" + (f"  {text}" if text else ""))
+        text = docs.get(key, "")
+        typ = _type_name(value)
+        if name and value is None:
+            typ = "float or null"
+        lines.append(f"{key}: {typ} = {shown}" + (f"  {text}" if text else ""))
     return lines
 
 

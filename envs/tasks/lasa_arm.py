@@ -34,11 +34,14 @@ from typing import Any
 import numpy as np
 
 from envs.exceptions import ConfigError
-from envs.tasks.base import Intent
+from envs.tasks.base import Intent, TeacherConfig
 from envs.tasks.lasa_plane import ArrivalTracker, LasaPlaneConfig, LasaPlaneTask, PlanarPolicy
 from envs.tasks.paths import ReferencePath
 
 __all__ = ["LasaArm", "LasaArmConfig", "PlanarPolicy", "default_config"]
+
+
+_TEACHER = TeacherConfig(tolerance=0.02, speed=0.08)
 
 
 @dataclass(frozen=True)
@@ -46,7 +49,7 @@ class LasaArmConfig(LasaPlaneConfig):
     """Geometry and settings of ``lasa-arm-v1`` (world frame, [m], [s]).
 
     Attributes (beyond :class:`envs.tasks.lasa_plane.LasaPlaneConfig`, which holds the
-    shape, the plane and the planar model's ``lasa_*`` settings):
+    shape, the plane and the planar model's ``gpmds.*`` settings):
         train_start_noise: largest in-plane offset of a training start [m].
         n_protocol_starts: protocol ID starts added to the evaluation set.
         success_tolerance: distance to the attractor that counts as converged [m].
@@ -56,8 +59,7 @@ class LasaArmConfig(LasaPlaneConfig):
     time_limit: float = 15.0
     max_episodes: int = 4
     max_speed: float = 0.2
-    teacher_tolerance: float = 0.02
-    teacher_speed: float = 0.08
+    teacher: TeacherConfig = _TEACHER
     train_start_noise: float = 0.005
     n_protocol_starts: int = 4
     success_tolerance: float = 0.01

@@ -2,7 +2,7 @@
 
 The shape's demonstrations are mapped onto the plane as in ``lasa-arm-v1``
 (:mod:`envs.tasks.lasa_plane`), but the planar model starts with **nothing learned**: the
-policy is the linear original DS ``f(p) = -lasa_gain p`` (a straight line to the
+policy is the linear original DS ``f(p) = -ds_gain p`` (a straight line to the
 attractor). The teacher draws the shape: its intent from a training start is the start
 followed by the whole mapped training demonstration the start was drawn from, and its
 corrections (mapped into the plane) are all the model learns, episode by episode.
@@ -45,9 +45,10 @@ from typing import Any
 import numpy as np
 
 from envs.exceptions import ConfigError
-from envs.tasks.base import Intent
+from envs.tasks.base import Intent, TeacherConfig
 from envs.tasks.lasa_plane import ArrivalTracker, LasaPlaneConfig, LasaPlaneTask, PlanarPolicy
 from envs.tasks.paths import ReferencePath, densify
+from lmds.settings import GPMDSSettings
 
 __all__ = [
     "LasaArmV2",
@@ -63,6 +64,10 @@ SHAPE_STREAM = 0x4C415341
 """First word of the shape generator's seed ("LASA"); the second is the run's seed."""
 
 
+_TEACHER = TeacherConfig(tolerance=0.015, speed=0.08, correction_time=15.0, budget=20.0)
+_GPMDS = GPMDSSettings(lengthscale=0.25)
+
+
 @dataclass(frozen=True)
 class LasaArmV2Config(LasaPlaneConfig):
     """Settings of ``lasa-arm-v2`` (world frame, [m], [s]).
@@ -70,7 +75,7 @@ class LasaArmV2Config(LasaPlaneConfig):
     Attributes (beyond :class:`envs.tasks.lasa_plane.LasaPlaneConfig`):
         shape: the LASA shape, one of :data:`lmds.lasa.NAMES`, or ``""`` (the default):
             drawn per seed from the 30.
-        lasa_lengthscale: the planar GP-MDS lengthscale in normalised units, 0.25 (the
+        gpmds: the planar GP-MDS settings; lengthscale 0.25 in normalised units (the
             LASA benchmark's is 0.15), so that corrections made from the training
             starts reach the evaluation ring.
         train_start_noise: largest in-plane offset of a training start per axis [m].
@@ -93,12 +98,9 @@ class LasaArmV2Config(LasaPlaneConfig):
     time_limit: float = 25.0
     max_episodes: int = 15
     max_speed: float = 0.2
-    teacher_tolerance: float = 0.015
-    teacher_speed: float = 0.08
-    teacher_correction_time: float = 15.0
-    teacher_budget: float = 20.0
+    teacher: TeacherConfig = _TEACHER
     shape: str = ""
-    lasa_lengthscale: float = 0.25
+    gpmds: GPMDSSettings = _GPMDS
     train_start_noise: float = 0.005
     eval_ring_fraction: float = 0.0625
     min_start_separation: float = 0.008

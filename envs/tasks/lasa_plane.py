@@ -8,8 +8,8 @@ joint bounding box is ``size`` wide (and at most ``max_height`` tall), centred o
 Velocities map with ``demo_speed`` [m/s per normalised unit].
 
 The policy (:class:`PlanarPolicy`) is a 2-D learner in the plane, in normalised units, on
-the linear original DS ``f(p) = -lasa_gain p`` with the LASA benchmark's GP-MDS settings
-(the ``lasa_*`` fields); off the plane a linear law pulls the end effector back
+the linear original DS ``f(p) = -ds_gain p`` with the LASA benchmark's GP-MDS settings
+(the ``gpmds.*`` keys, normalised units); off the plane a linear law pulls the end effector back
 (``normal_gain``). :class:`LasaPlaneTask` holds the mapping, the scene and the learner;
 ``lasa-arm-v1`` (:mod:`envs.tasks.lasa_arm`) and ``lasa-arm-v2``
 (:mod:`envs.tasks.lasa_arm_v2`) add their starts, intents and success criteria.
@@ -26,17 +26,22 @@ import numpy as np
 from envs.exceptions import ConfigError, UnknownNameError
 from envs.robot.scene import SceneConfig, TargetSpec
 from envs.tasks.base import Task, TaskConfig
+from lmds.settings import GPMDSSettings
 
 __all__ = ["ArrivalTracker", "LasaPlaneConfig", "LasaPlaneTask", "PlanarPolicy"]
+
+
+LASA_GPMDS = GPMDSSettings()
+"""The planar model's GP-MDS settings: the LASA benchmark's (normalised units)."""
 
 
 @dataclass(frozen=True)
 class LasaPlaneConfig(TaskConfig):
     """The plane, the mapping and the planar model's settings (world frame, [m], [s]).
 
-    Attributes (beyond :class:`envs.tasks.base.TaskConfig`; its GP-MDS fields
-    ``lengthscale`` ... ``kappa_max`` and ``ds_gain`` are not used: the planar model uses
-    the LASA settings below, in normalised units):
+    Attributes (beyond :class:`envs.tasks.base.TaskConfig`, whose ``gpmds`` and
+    ``ds_gain`` are here the planar model's, in normalised units; ``ds_max_speed`` is not
+    used, the policy's cap is ``max_speed``):
         shape: the LASA shape, one of :data:`lmds.lasa.NAMES`.
         plane_center: centre of the shape's bounding box, (3,) [m].
         plane_u: the shape's first axis in the world, (3,), unit.
@@ -45,11 +50,12 @@ class LasaPlaneConfig(TaskConfig):
         max_height: largest height of the bounding box [m].
         demo_speed: world speed of one normalised velocity unit [m/s].
         normal_gain: gain pulling the end effector back onto the plane [1/s].
-        lasa_lengthscale, lasa_noise_var, lasa_angle_tol, lasa_speed_tol,
-        lasa_min_attractor_distance, lasa_gain: GP-MDS settings in normalised units
-            (defaults: :class:`lmds.lasa_benchmark.LasaSettings`).
+        gpmds: the planar model's GP-MDS settings, in normalised units (default: the LASA
+            benchmark's, :class:`lmds.GPMDSSettings`' defaults).
+        ds_gain: the gain of the planar linear original DS [1/s] (default 1, the LASA
+            benchmark's).
         original: the planar original DS every learner reshapes, one of
-            :data:`lmds.originals.ORIGINALS`: ``linear`` (``f(p) = -lasa_gain p``, the
+            :data:`lmds.originals.ORIGINALS`: ``linear`` (``f(p) = -ds_gain p``, the
             default) or ``seds`` / ``lpv-ds`` fitted to the shape's training demos (demos
             0-4, normalised units, seed 0) when the task is built.
     """
@@ -62,12 +68,8 @@ class LasaPlaneConfig(TaskConfig):
     max_height: float = 0.22
     demo_speed: float = 0.12
     normal_gain: float = 2.0
-    lasa_lengthscale: float = 0.15
-    lasa_noise_var: float = 0.1
-    lasa_angle_tol: float = 0.1
-    lasa_speed_tol: float = 0.2
-    lasa_min_attractor_distance: float = 0.05
-    lasa_gain: float = 1.0
+    gpmds: GPMDSSettings = LASA_GPMDS
+    ds_gain: float = 1.0
     original: str = "linear"
 
     def _check_plane(self, positive: tuple[str, ...]) -> None:
@@ -94,9 +96,6 @@ class LasaPlaneConfig(TaskConfig):
             "max_height",
             "demo_speed",
             "normal_gain",
-            "lasa_lengthscale",
-            "lasa_noise_var",
-            "lasa_gain",
             *positive,
         )
 
@@ -308,21 +307,14 @@ class LasaPlaneTask(Task):
         if cached is None or cached[0] != kind:
             train = self.motion.training_data()
             f = fit_original(
-                kind, train.X, train.Xdot, np.zeros(2), gain=self.config.lasa_gain, seed=0
+                kind, train.X, train.Xdot, np.zeros(2), gain=self.config.ds_gain, seed=0
             )
             self._original = (kind, f)
         return self._original[1]
 
     def gpmds_settings(self) -> dict[str, Any]:
-        """The planar model's GP-MDS settings (normalised LASA units; the ``lasa_*`` keys)."""
-        c = self.config
-        return {
-            "lengthscale": c.lasa_lengthscale,
-            "noise_var": c.lasa_noise_var,
-            "angle_tol": c.lasa_angle_tol,
-            "speed_tol": c.lasa_speed_tol,
-            "min_attractor_distance": c.lasa_min_attractor_distance,
-        }
+        """The planar model's GP-MDS settings (normalised LASA units; ``gpmds.*``)."""
+        return self.config.gpmds.to_dict()
 
     def _planar_learner(
         self, name: str, settings: dict[str, Any] | None, demos: tuple[int, ...]

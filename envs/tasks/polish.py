@@ -2,7 +2,7 @@
 
 The original DS is linear to the spot (``tool_offset`` above the surface). The teacher's
 intent is an ellipse around the spot in the plane ``tool_offset`` above the surface,
-travelled at ``teacher_speed``; it judges the motion only from ``engage_time`` on (the
+travelled at ``teacher.speed``; it judges the motion only from ``engage_time`` on (the
 approach from above is free). A demonstrated cycle
 that encircles the attractor becomes a limit cycle of the reshaped DS (docs/method.md#guarantees).
 
@@ -23,10 +23,15 @@ import numpy as np
 from envs.exceptions import ConfigError
 from envs.robot._lie_kernels import jit
 from envs.robot.scene import SceneConfig, SurfaceSpec, TargetSpec
-from envs.tasks.base import Intent, StartBoxConfig, Task
+from envs.tasks.base import TASK_GPMDS, Intent, StartBoxConfig, Task, TeacherConfig
 from envs.tasks.paths import ReferencePath
+from lmds.settings import GPMDSSettings
 
 __all__ = ["Polish", "PolishConfig", "default_config"]
+
+
+POLISH_TEACHER = TeacherConfig(speed=0.10, correction_time=8.0, budget=24.0)
+POLISH_GPMDS = TASK_GPMDS.replace(lengthscale=0.03)
 
 
 @dataclass(frozen=True)
@@ -54,10 +59,8 @@ class PolishConfig(StartBoxConfig):
     """
 
     time_limit: float = 24.0
-    teacher_speed: float = 0.10
-    teacher_correction_time: float = 8.0
-    teacher_budget: float = 24.0
-    lengthscale: float = 0.03
+    teacher: TeacherConfig = POLISH_TEACHER
+    gpmds: GPMDSSettings = POLISH_GPMDS
     surface_center: tuple[float, float] = (0.58, 0.0)
     surface_top: float = 0.19
     surface_half_size: tuple[float, float] = (0.12, 0.15)
@@ -99,22 +102,24 @@ class PolishConfig(StartBoxConfig):
             raise ConfigError(f"pattern_direction must be 1 or -1, got {self.pattern_direction}")
         if self.n_cycles < 1:
             raise ConfigError(f"n_cycles must be >= 1, got {self.n_cycles}")
-        if min(self.pattern_semi_axes) <= self.min_attractor_distance:
+        if min(self.pattern_semi_axes) <= self.gpmds.min_attractor_distance:
             raise ConfigError(
-                "the pattern must encircle the attractor outside min_attractor_distance "
-                f"({self.min_attractor_distance} m); got semi-axes {self.pattern_semi_axes}"
+                "the pattern must encircle the attractor outside gpmds.min_attractor_distance "
+                f"({self.gpmds.min_attractor_distance} m); got semi-axes "
+                f"{self.pattern_semi_axes}"
             )
         # GP-MDS can only speed f up by kappa_max: where the pattern passes closest to the
         # spot the original DS is slowest, and the teacher's speed must stay within reach.
         b = min(self.pattern_semi_axes)
-        needed = self.teacher_speed / min(self.ds_gain * b, self.ds_max_speed)
-        if needed > self.kappa_max:
+        needed = self.teacher.speed / min(self.ds_gain * b, self.ds_max_speed)
+        if needed > self.gpmds.kappa_max:
             raise ConfigError(
                 f"the pattern cannot be learned: at its minor semi-axis ({b} m) the original "
                 f"DS moves at {min(self.ds_gain * b, self.ds_max_speed):.3f} m/s and the "
-                f"teacher at {self.teacher_speed} m/s, a speed-up of {needed:.2f} > kappa_max "
-                f"({self.kappa_max}); need teacher_speed <= kappa_max * min(ds_gain * b, "
-                "ds_max_speed): a larger pattern, a slower teacher or a larger kappa_max"
+                f"teacher at {self.teacher.speed} m/s, a speed-up of {needed:.2f} > "
+                f"gpmds.kappa_max ({self.gpmds.kappa_max}); need teacher.speed <= "
+                "gpmds.kappa_max * min(ds_gain * b, ds_max_speed): a larger pattern, a "
+                "slower teacher or a larger gpmds.kappa_max"
             )
 
 

@@ -14,7 +14,7 @@ of the same generator is tried:
 - the pattern, the attractor, the training box's corners and the evaluation starts lie
   inside both arms' tracking workspaces (:data:`envs.robot.controller.WORKSPACES`);
 - the pattern's contact points lie on the surface, 1.5 cm inside its edges;
-- polish-v1's learnability rule: ``teacher_speed <= kappa_max * min(ds_gain * b,
+- polish-v1's learnability rule: ``teacher.speed <= gpmds.kappa_max * min(ds_gain * b,
   ds_max_speed)`` (GP-MDS speeds the original DS up by at most ``kappa_max``, and the DS
   is slowest where the pattern passes closest to the spot) and ``b > r0``
   (``min_attractor_distance``).
@@ -161,7 +161,8 @@ def _feasible(c: Any, g: PolishGeometry) -> bool:
     if np.any(np.abs(local) > c.surface_half_size - _EDGE_MARGIN):
         return False
     reach = min(c.ds_gain * g.b, c.ds_max_speed)
-    return bool(c.teacher_speed <= c.kappa_max * reach and g.b > c.min_attractor_distance)
+    ok = c.teacher.speed <= c.gpmds.kappa_max * reach
+    return bool(ok and g.b > c.gpmds.min_attractor_distance)
 
 
 def draw_geometry(c: Any, seed: int) -> PolishGeometry:
@@ -212,6 +213,6 @@ def draw_geometry(c: Any, seed: int) -> PolishGeometry:
     raise ConfigError(
         f"no feasible polish-v2 geometry for seed {seed} in {c.max_draws} draws: the ranges "
         "do not fit both arms' tracking workspaces with the pattern on the surface, or the "
-        "drawn patterns cannot be learned (need teacher_speed <= kappa_max * min(ds_gain * b, "
-        "ds_max_speed) and b > min_attractor_distance)"
+        "drawn patterns cannot be learned (need teacher.speed <= gpmds.kappa_max * "
+        "min(ds_gain * b, ds_max_speed) and b > gpmds.min_attractor_distance)"
     )

@@ -37,11 +37,12 @@ import numpy as np
 from envs.exceptions import ConfigError
 from envs.robot.scene import SceneConfig, SurfaceSpec, TargetSpec, scene_names
 from envs.robot.tool import ContactForce, ToolSpec
-from envs.tasks.base import Intent, Task, TaskConfig
+from envs.tasks.base import Intent, Task, TaskConfig, TeacherConfig
 from envs.tasks.force import ForceAdmittance, force_band
 from envs.tasks.paths import ReferencePath
-from envs.tasks.polish import PolishTracker
+from envs.tasks.polish import POLISH_GPMDS, POLISH_TEACHER, PolishTracker
 from envs.tasks.polish_geometry import RANGES, PolishGeometry, draw_geometry
+from lmds.settings import GPMDSSettings
 
 if TYPE_CHECKING:
     import mujoco
@@ -98,10 +99,8 @@ class PolishV2Config(TaskConfig):
     """
 
     time_limit: float = 24.0
-    teacher_speed: float = 0.10
-    teacher_correction_time: float = 8.0
-    teacher_budget: float = 24.0
-    lengthscale: float = 0.03
+    teacher: TeacherConfig = POLISH_TEACHER
+    gpmds: GPMDSSettings = POLISH_GPMDS
     geometry_seed: int = -1
     tilt_deg: Range = (0.0, 20.0)
     spot_x: Range = (0.55, 0.61)

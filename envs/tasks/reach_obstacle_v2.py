@@ -31,8 +31,9 @@ import numpy as np
 
 from envs.exceptions import ConfigError
 from envs.robot.controller import WORKSPACES
-from envs.tasks.base import FLANGE_RADIUS, TaskConfig
+from envs.tasks.base import FLANGE_RADIUS, TASK_GPMDS, TaskConfig
 from envs.tasks.reach_obstacle import ReachObstacle
+from lmds.settings import GPMDSSettings
 
 __all__ = [
     "ReachGeometry",
@@ -58,6 +59,9 @@ _RANGES = (
     "wall_half_width",
     "wall_top_margin",
 )
+
+
+_GPMDS = TASK_GPMDS.replace(lengthscale=0.07)
 
 
 @dataclass(frozen=True)
@@ -89,7 +93,7 @@ class ReachObstacleV2Config(TaskConfig):
     """
 
     time_limit: float = 10.0
-    lengthscale: float = 0.07
+    gpmds: GPMDSSettings = _GPMDS
     geometry_seed: int = -1
     target_x: Range = (0.62, 0.69)
     target_y: Range = (-0.14, -0.06)

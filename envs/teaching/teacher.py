@@ -2,20 +2,20 @@
 
 While an episode runs the teacher compares the end effector with the intent (the task's
 reference path or pattern, :class:`envs.tasks.base.Intent`). When the deviation from the
-path exceeds ``teacher_tolerance`` (once the intent is engaged, after its ``engage_after``
-time), or the arm's clearance to an obstacle falls below ``teacher_contact_margin``, it
+path exceeds ``teacher.tolerance`` (once the intent is engaged, after its ``engage_after``
+time), or the arm's clearance to an obstacle falls below ``teacher.contact_margin``, it
 takes over, as a kinesthetic correction would: it drives the arm back onto the intent and
-along it (pure pursuit) for at most ``teacher_correction_time``, within a total
-``teacher_budget`` per episode, and records the (x, xdot) pairs it produced (one every
+along it (pure pursuit) for at most ``teacher.correction_time``, within a total
+``teacher.budget`` per episode, and records the (x, xdot) pairs it produced (one every
 ``record_every`` control steps).
 
 Profiles:
     ``perfect``: as above.
-    ``noisy``: as ``perfect`` with Gaussian velocity noise (``teacher_noise`` per axis,
+    ``noisy``: as ``perfect`` with Gaussian velocity noise (``teacher.noise`` per axis,
         from the run's generator) on every command it gives.
-    ``late``: waits for ``teacher_late_factor`` times the tolerance (and a clearance of
+    ``late``: waits for ``teacher.late_factor`` times the tolerance (and a clearance of
         the margin divided by that factor), then corrects only partially: it commands
-        ``teacher_late_blend`` of the intent's velocity plus the rest of the policy's.
+        ``teacher.late_blend`` of the intent's velocity plus the rest of the policy's.
     ``none``: never intervenes (the original DS or the learned model runs alone).
 """
 
@@ -75,14 +75,15 @@ class ScriptedTeacher:
         self.dt = float(dt)
         c = config
         late = profile == "late"
-        self.tolerance = c.teacher_tolerance * (c.teacher_late_factor if late else 1.0)
-        self.margin = c.teacher_contact_margin / (c.teacher_late_factor if late else 1.0)
-        self.blend = c.teacher_late_blend if late else 1.0
-        self.noise = c.teacher_noise if profile == "noisy" else 0.0
-        self.correction_time = c.teacher_correction_time
-        self.budget = c.teacher_budget
-        self.speed = c.teacher_speed
-        self.lookahead = c.teacher_lookahead
+        t = c.teacher
+        self.tolerance = t.tolerance * (t.late_factor if late else 1.0)
+        self.margin = t.contact_margin / (t.late_factor if late else 1.0)
+        self.blend = t.late_blend if late else 1.0
+        self.noise = t.noise if profile == "noisy" else 0.0
+        self.correction_time = t.correction_time
+        self.budget = t.budget
+        self.speed = t.speed
+        self.lookahead = t.lookahead
         self.record_every = int(c.record_every)
         self._intent: Any = None
         self.active = False

@@ -31,7 +31,7 @@ data region: there is NO guarantee against spurious attractors or limit cycles
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -40,6 +40,7 @@ from lmds._model import OnOriginalWithGP
 from lmds._validation import as_point, as_points, positive_scalar
 from lmds.dynamics import DynamicalSystem
 from lmds.exceptions import InvalidInputError
+from lmds.settings import GPMDSSettings
 
 #: Pairs whose |xdot| is at most this [u/s] are skipped.
 MIN_SPEED = 1e-9
@@ -62,33 +63,50 @@ class AdditiveGP(OnOriginalWithGP):
 
     Args:
         original: the original dynamics f.
-        lengthscale: kernel lengthscale l [u] (support ~4.47 l in 2-D/3-D).
-        signal_var: prior variance of each residual component [(u/s)^2].
-        noise_var: observation noise variance [(u/s)^2].
+        settings: the GP's settings, a :class:`lmds.GPMDSSettings` of which this learner
+            uses the kernel's part: ``lengthscale`` l [u] (support ~4.47 l in 2-D/3-D),
+            ``signal_var`` (here the prior variance of each residual component
+            [(u/s)^2]), ``noise_var`` (observation noise variance [(u/s)^2]),
+            ``min_attractor_distance`` r0 [u] (pairs nearer x* are dropped; b = 1 beyond
+            r0) and ``identity_radius`` (g == f exactly within this distance of x* [u];
+            default r0 / 2). Default: its defaults.
         residual_tol: selection threshold on |h(x) - (xdot - f(x))| [u/s].
-        min_attractor_distance: r0 [u]; pairs nearer x* are dropped; b = 1 beyond r0.
-        identity_radius: g == f exactly within this distance of x* [u]; default r0 / 2.
+        **overrides: fields of ``settings`` to change, among those five.
     """
+
+    settings_type = GPMDSSettings
+    #: The fields of :class:`lmds.GPMDSSettings` this learner uses.
+    SETTINGS_USED = (
+        "lengthscale",
+        "signal_var",
+        "noise_var",
+        "min_attractor_distance",
+        "identity_radius",
+    )
 
     def __init__(
         self,
         original: DynamicalSystem,
+        settings: GPMDSSettings | None = None,
         *,
-        lengthscale: float = 0.15,
-        signal_var: float = 1.0,
-        noise_var: float = 0.1,
         residual_tol: float = 0.05,
-        min_attractor_distance: float = 0.05,
-        identity_radius: float | None = None,
+        **overrides: Any,
     ) -> None:
-        self._set_original(original)
-        r0 = positive_scalar(min_attractor_distance, "min_attractor_distance", allow_zero=True)
-        r_id = r0 / 2 if identity_radius is None else float(identity_radius)
-        if not (0.0 <= r_id <= r0) or not math.isfinite(r_id):
+        unused = sorted(set(overrides) - set(self.SETTINGS_USED))
+        if unused:
             raise InvalidInputError(
-                f"identity_radius must be in [0, min_attractor_distance={r0}], "
-                f"got {identity_radius}"
+                f"additive-gp does not use the GP-MDS setting(s) {', '.join(unused)}; "
+                f"it uses {', '.join(self.SETTINGS_USED)} and residual_tol"
             )
+        if settings is not None and not isinstance(settings, GPMDSSettings):
+            raise InvalidInputError(
+                f"settings must be an lmds.GPMDSSettings, got {type(settings).__name__}"
+            )
+        s = (settings or GPMDSSettings()).replace(**overrides)
+        lengthscale, signal_var, noise_var = s.lengthscale, s.signal_var, s.noise_var
+        self._set_original(original)
+        r0 = s.min_attractor_distance
+        r_id = r0 / 2 if s.identity_radius is None else s.identity_radius
         self._r0, self._r_id = r0, r_id
         self._tol = positive_scalar(residual_tol, "residual_tol", allow_zero=True)
         self._gp = IncrementalGP(self._dim, self._dim, lengthscale, signal_var, noise_var)

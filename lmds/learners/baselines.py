@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from lmds._model import OnOriginal
 from lmds.dynamics import DynamicalSystem
 from lmds.exceptions import InvalidInputError
 from lmds.gpmds import GPMDS
+from lmds.settings import GPMDSSettings
 
 
 class DenseGPMDS(GPMDS):
@@ -32,44 +35,27 @@ class DenseGPMDS(GPMDS):
 
     Args:
         original: the original dynamics f.
-        angle_tol, speed_tol: fixed at 0 (accepted so that :meth:`GPMDS.load`
-            can rebuild the model); any other value raises InvalidInputError.
-        **kwargs: the other :class:`lmds.GPMDS` settings.
+        settings: the :class:`lmds.GPMDSSettings` (default: its defaults); its
+            ``angle_tol`` and ``speed_tol`` are set to 0.
+        **overrides: fields of ``settings`` to change; ``angle_tol`` and ``speed_tol``
+            are fixed at 0 (accepted so that :meth:`GPMDS.load` can rebuild the model):
+            any other value raises InvalidInputError.
     """
 
     def __init__(
         self,
         original: DynamicalSystem,
-        *,
-        lengthscale: float = 0.15,
-        signal_var: float = 1.0,
-        noise_var: float = 0.1,
-        min_attractor_distance: float = 0.05,
-        kappa_floor: float = -0.9,
-        identity_radius: float | None = None,
-        kappa_max: float = 10.0,
-        max_speed: float | None = None,
-        angle_tol: float = 0.0,
-        speed_tol: float | None = 0.0,
+        settings: GPMDSSettings | None = None,
+        **overrides: Any,
     ) -> None:
+        angle_tol = overrides.pop("angle_tol", 0.0)
+        speed_tol = overrides.pop("speed_tol", 0.0)
         if angle_tol != 0.0 or speed_tol != 0.0:
             raise InvalidInputError(
                 "gpmds-dense keeps every pair: angle_tol and speed_tol are fixed at 0, "
                 f"got {angle_tol} and {speed_tol} (use the gpmds learner to select)"
             )
-        super().__init__(
-            original,
-            lengthscale=lengthscale,
-            signal_var=signal_var,
-            noise_var=noise_var,
-            angle_tol=0.0,
-            speed_tol=0.0,
-            min_attractor_distance=min_attractor_distance,
-            kappa_floor=kappa_floor,
-            identity_radius=identity_radius,
-            kappa_max=kappa_max,
-            max_speed=max_speed,
-        )
+        super().__init__(original, settings, **overrides, angle_tol=0.0, speed_tol=0.0)
 
 
 class OriginalDS(OnOriginal):

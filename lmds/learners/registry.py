@@ -16,6 +16,7 @@ of the same name. Entry points are read at each call, so a distribution installe
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.metadata
 import inspect
 from collections.abc import Callable, Mapping
@@ -25,6 +26,7 @@ from typing import Any
 from lmds.dynamics import DynamicalSystem
 from lmds.exceptions import LearnerLoadError, UnknownLearnerError
 from lmds.learners.protocol import Learner
+from lmds.settings import setting_docs
 
 #: The entry-point group third-party learners register in.
 ENTRY_POINT_GROUP = "lmds_bench.learners"
@@ -107,21 +109,9 @@ class LearnerInfo:
 
 
 # ---------------------------------------------------------------------------- built-ins
-_GPMDS_UNITS: dict[str, tuple[str, str]] = {
-    "lengthscale": ("u", "kernel lengthscale; support ~4.47 l in 2-D/3-D"),
-    "signal_var": ("", "kernel signal variance"),
-    "noise_var": ("", "observation noise variance"),
-    "angle_tol": ("rad", "selection threshold on the rotation error"),
-    "speed_tol": ("", "selection threshold on the kappa error (None: rotation only)"),
-    "min_attractor_distance": ("u", "pairs nearer x* are dropped"),
-    "kappa_floor": ("", "lower bound of kappa, in (-1, 0)"),
-    "identity_radius": ("u", "M == I within it of x*; None: min_attractor_distance / 2"),
-    "kappa_max": ("", "kappa targets clipped to [kappa_floor, kappa_max]"),
-    "max_speed": ("u/s", "optional speed cap"),
-}
-
+# Units and descriptions come from the settings' field metadata (lmds.settings); these
+# are where the additive GP reads a field differently.
 _ADDITIVE_UNITS: dict[str, tuple[str, str]] = {
-    "lengthscale": ("u", "kernel lengthscale; support ~4.47 l in 2-D/3-D"),
     "signal_var": ("(u/s)^2", "prior variance of each residual component"),
     "noise_var": ("(u/s)^2", "observation noise variance"),
     "residual_tol": ("u/s", "selection threshold on the residual error"),
@@ -156,13 +146,13 @@ def _builtins() -> dict[str, _Builtin]:
             GPMDS,
             "GP-MDS (Kronander et al. 2015): xdot = (1 + kappa) R(theta) f, sparse selection; "
             "no spurious attractor by construction",
-            _GPMDS_UNITS,
+            {},
         ),
         "gpmds-dense": _Builtin(
             DenseGPMDS,
             "GP-MDS keeping every valid pair (no selection): the selection ablation; "
             "stability as GP-MDS",
-            _GPMDS_UNITS,
+            {},
             frozenset({"angle_tol", "speed_tol"}),  # fixed at 0
         ),
         "additive-gp": _Builtin(
@@ -190,17 +180,36 @@ def _settings_of(
     units: Mapping[str, tuple[str, str]],
     hidden: frozenset[str] = frozenset(),
 ) -> tuple[tuple[SettingInfo, ...], bool]:
-    """Settings from the factory's keyword parameters after the first (the original DS)."""
+    """Settings from the factory's keyword parameters after the first (the original DS).
+
+    A factory with a ``settings_type`` (a dataclass such as :class:`lmds.GPMDSSettings`,
+    taken as its ``settings`` argument or field by field as keywords) has that type's
+    fields as settings (those of ``SETTINGS_USED`` if it declares them), their units and
+    descriptions from the fields' metadata unless ``units`` names them, then its own
+    keyword parameters.
+    """
     try:
         sig = inspect.signature(factory)
     except (TypeError, ValueError):
         return (), True
-    params = list(sig.parameters.values())
     out: list[SettingInfo] = []
+    settings_type = getattr(factory, "settings_type", None)
+    if settings_type is not None and dataclasses.is_dataclass(settings_type):
+        used = getattr(factory, "SETTINGS_USED", None)
+        docs = setting_docs(settings_type)
+        for f in dataclasses.fields(settings_type):
+            if f.name in hidden or (used is not None and f.name not in used):
+                continue
+            typ = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
+            unit, doc = units.get(f.name, docs.get(f.name, ("", "")))
+            out.append(SettingInfo(f.name, f.default, typ, unit, doc))
+    params = list(sig.parameters.values())
     any_kw = False
     for p in params[1:]:
         if p.kind is p.VAR_KEYWORD:
-            any_kw = True
+            any_kw = settings_type is None
+            continue
+        if settings_type is not None and p.name == "settings":
             continue
         if p.kind is p.VAR_POSITIONAL or p.default is p.empty or p.name in hidden:
             continue

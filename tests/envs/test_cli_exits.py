@@ -39,7 +39,7 @@ def _one_line_error(proc: subprocess.CompletedProcess, command: str, needle: str
         (["lasa", "--shapes", ""], "names no shape"),
         (["lasa", "--shapes", " , "], "names no shape"),
         (["lasa", "--workers", "0"], "--workers"),
-        (["lasa", "--set", "lengthscale=-1"], "lengthscale"),
+        (["lasa", "--set", "gpmds.lengthscale=-1"], "lengthscale"),
     ],
 )
 def test_bad_usage_exits_2_with_one_line(argv, needle):

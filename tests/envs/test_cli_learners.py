@@ -47,7 +47,7 @@ def test_run_records_the_learner_and_its_settings(tmp_path, capsys):
     doc = json.loads(path.read_text())
     assert doc["learner"] == "additive-gp"
     assert doc["learner_settings"]["residual_tol"] == 0.02
-    assert doc["learner_settings"]["lengthscale"] == doc["config"]["lengthscale"]
+    assert doc["learner_settings"]["lengthscale"] == doc["config"]["gpmds"]["lengthscale"]
     assert "additive-gp" in capsys.readouterr().out  # the summary line names the learner
 
 

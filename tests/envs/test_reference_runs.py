@@ -17,6 +17,11 @@ the IK's QP assembled in one pass and solved in closed form when no bound binds,
 of numpy's BLAS sums and DAQP): against the references before, every count, flag, step
 and failure of the four runs is the same and the floats differ by at most 1.2e-11
 relative (tracking errors 5e-12 to 1.2e-11, distances and path lengths about 1e-14).
+
+Re-derived when the config nested its GP-MDS and teacher settings (``config.gpmds``,
+``config.teacher``) and lasa-arm gained ``original``: only the ``config`` entries changed
+form; every other field, and every setting's value, is the same to the bit (the
+lasa-arm-v1 run's ``gpmds`` holds the planar model's values, formerly ``lasa_*``).
 """
 
 from __future__ import annotations

@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 from lmds import InvalidInputError
+from lmds.exceptions import LMDSError
 from lmds.lasa_benchmark import LasaSettings, evaluate_shape, learn, run_benchmark, summarise
+from lmds.settings import GPMDSSettings
 
 
 @pytest.fixture(scope="module")
@@ -56,12 +58,24 @@ def test_end_anchored_unwrapping_is_what_makes_leaf_1_work():
 
 
 def test_settings_replace_validates_names():
-    s = LasaSettings().replace(lengthscale=0.2)
-    assert s.lengthscale == 0.2
-    with pytest.raises(InvalidInputError, match="valid"):
-        LasaSettings().replace(lenghtscale=0.2)
-    for bad in ({"lengthscale": -1.0}, {"noise_var": "abc"}, {"kappa_floor": -1.5}):
-        with pytest.raises(InvalidInputError):
+    s = LasaSettings().replace(**{"gpmds.lengthscale": 0.2, "gain": 2.0})
+    assert s.gpmds.lengthscale == 0.2 and s.gain == 2.0
+    assert s.gpmds_kwargs()["lengthscale"] == 0.2
+    assert s.to_dict()["gpmds"]["lengthscale"] == 0.2
+    assert LasaSettings().gpmds == GPMDSSettings()  # the benchmark's defaults are the type's
+    with pytest.raises(InvalidInputError, match=r"valid: gpmds\.lengthscale"):
+        LasaSettings().replace(**{"gpmds.lenghtscale": 0.2})
+    with pytest.raises(InvalidInputError, match=r"did you mean gpmds\.lengthscale"):
+        LasaSettings().replace(lengthscale=0.2)
+    bads = (
+        {"gpmds.lengthscale": -1.0},
+        {"gpmds.noise_var": "abc"},
+        {"gpmds.kappa_floor": -1.5},
+        {"gain": 0.0},
+        {"original": "spline"},
+    )
+    for bad in bads:  # InvalidInputError, or UnknownNameError for the original's name
+        with pytest.raises(LMDSError, match=next(iter(bad)).split(".")[-1]):
             LasaSettings().replace(**bad)
 
 

@@ -258,7 +258,7 @@ def test_third_party_learner_through_an_entry_point(tmp_path, monkeypatch):
 def test_learner_names_and_settings_in_lasa_results():
     from lmds.lasa_benchmark import LasaSettings, evaluate_shape, learner_settings, run_benchmark
 
-    s = LasaSettings().replace(lengthscale=0.2)
+    s = LasaSettings().replace(**{"gpmds.lengthscale": 0.2})
     assert learner_settings("gpmds", s)["lengthscale"] == 0.2
     assert learner_settings("gpmds-dense", s)["lengthscale"] == 0.2
     assert learner_settings("additive-gp", s)["lengthscale"] == 0.15  # its own default

@@ -72,7 +72,7 @@ def test_draws_are_deterministic_within_the_ranges_and_feasible_on_both_arms():
         for ws in WORKSPACES.values():
             assert np.all(ws.contains(pts))
         # learnable: polish-v1's rule
-        assert c.teacher_speed <= c.kappa_max * min(c.ds_gain * g.b, c.ds_max_speed)
+        assert c.teacher.speed <= c.gpmds.kappa_max * min(c.ds_gain * g.b, c.ds_max_speed)
         # the starts lie above the pattern plane, the approach is free
         assert np.all((g.eval_starts - g.attractor) @ g.normal > 0.02)
     assert max(tilts) > 15.0 and min(tilts) < 5.0  # the range is used
@@ -181,7 +181,7 @@ def _drive(task, *, loss=0.0, out_frac=0.0, cycles=5):
     tr = PolishV2Tracker(task, reading)
     pts = task.pattern
     seg = np.linalg.norm(np.diff(np.vstack([pts, pts[:1]]), axis=0), axis=1)
-    period = float(seg.sum()) / task.config.teacher_speed
+    period = float(seg.sum()) / task.config.teacher.speed
     steps = round(period / DT)
     t = 0.0
     for k in range(int(task.config.transient_time / DT)):  # before counting: at the start

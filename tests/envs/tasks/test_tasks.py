@@ -107,15 +107,17 @@ def test_override_checks_keys_types_and_values():
         ("polish-v2", "tool_stiffness", 0.0, "tool_stiffness must be a positive"),
         ("polish-v2", "tilt_deg", (float("nan"), 5.0), "tilt_deg must be a range"),
         ("lasa-arm-v1", "demo_speed", -1.0, "demo_speed must be a positive"),
-        ("lasa-arm-v2", "lasa_gain", 0.0, "lasa_gain must be a positive"),
-        ("lasa-arm-v2", "teacher_budget", -1.0, "teacher_budget must be a non-negative"),
+        ("lasa-arm-v2", "ds_gain", 0.0, "ds_gain must be a positive"),
+        ("lasa-arm-v2", "teacher.budget", -1.0, "teacher.budget must be a non-negative"),
+        ("reach-obstacle-v1", "gpmds.noise_var", 0.0, "gpmds.noise_var must be finite"),
     ],
 )
 def test_each_task_config_names_the_bad_field(task, field, value, message):
     # Every task's config runs the shared field checks of TaskConfig on its own fields.
+    # Nested groups (gpmds.*, teacher.*) run their own checks; the message names the key.
     cls = get(task).config_class
     with pytest.raises(ConfigError, match=message):
-        cls(**{field: value})
+        override(cls(), {field: value}) if "." in field else cls(**{field: value})
 
 
 def test_unreachable_target_and_start_in_obstacle_are_refused():

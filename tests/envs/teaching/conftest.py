@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
 from envs.tasks.base import Intent
+from envs.tasks.config import override
 from envs.tasks.paths import ReferencePath
 from envs.tasks.registry import make_task
 
@@ -15,14 +14,16 @@ from envs.tasks.registry import make_task
 @pytest.fixture
 def config():
     """``reach-obstacle-v1``'s config with a 1 cm tolerance and short corrections."""
-    return dataclasses.replace(
+    return override(
         make_task("reach-obstacle-v1").config,
-        teacher_tolerance=0.01,
-        teacher_contact_margin=0.02,
-        teacher_correction_time=0.5,
-        teacher_budget=0.8,
-        teacher_speed=0.1,
-        record_every=10,
+        {
+            "teacher.tolerance": 0.01,
+            "teacher.contact_margin": 0.02,
+            "teacher.correction_time": 0.5,
+            "teacher.budget": 0.8,
+            "teacher.speed": 0.1,
+            "record_every": 10,
+        },
     )
 
 

@@ -60,7 +60,7 @@ def test_a_target_the_flange_cannot_reach_is_refused(where):
 def test_a_polish_pattern_faster_than_the_model_can_follow_is_refused():
     with pytest.raises(ConfigError, match="kappa_max"):
         make_task("polish-v1", "kuka", {"pattern_semi_axes": [0.03, 0.02]})
-    make_task("polish-v1", "kuka", {"pattern_semi_axes": [0.03, 0.02], "teacher_speed": 0.08})
+    make_task("polish-v1", "kuka", {"pattern_semi_axes": [0.03, 0.02], "teacher.speed": 0.08})
 
 
 @pytest.mark.slow
@@ -86,7 +86,7 @@ def test_the_perfect_teacher_solves_the_wall_near_the_target(arm, overrides):
 def test_converged_is_not_solved_when_the_evaluation_fails():
     # v1's 4 cm lengthscale on a v2 geometry: the loop converges from the training box,
     # the evaluation starts 5 cm outside it partly run into the wall
-    r = run_task("reach-obstacle-v2", "wam", 0, "perfect", {"lengthscale": 0.04})
+    r = run_task("reach-obstacle-v2", "wam", 0, "perfect", {"gpmds.lengthscale": 0.04})
     assert r["converged"]
     assert r["evaluation_success_rate"] < SOLVED_EVALUATION_RATE
     assert not r["solved"]

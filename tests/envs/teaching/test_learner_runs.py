@@ -47,14 +47,15 @@ def test_each_learner_drives_the_run_and_is_recorded(learner):
     json.dumps(settings, allow_nan=False)  # JSON-able
     assert r["episodes"][0]["interventions"] > 0  # the teacher corrected the first episode
     if learner in ("gpmds", "gpmds-dense", "additive-gp"):  # the task's kernel geometry
-        assert settings["lengthscale"] == r["config"]["lengthscale"] == 0.04
-        assert settings["min_attractor_distance"] == r["config"]["min_attractor_distance"]
+        assert settings["lengthscale"] == r["config"]["gpmds"]["lengthscale"] == 0.04
+        gp = r["config"]["gpmds"]
+        assert settings["min_attractor_distance"] == gp["min_attractor_distance"]
     if learner == "additive-gp":  # velocity-unit settings: its own defaults
         assert settings["noise_var"] == 0.1 and settings["residual_tol"] == 0.05
     if learner == "gpmds":
-        assert settings["angle_tol"] == r["config"]["angle_tol"]
+        assert settings["angle_tol"] == r["config"]["gpmds"]["angle_tol"]
     if learner == "gpmds-dense":  # the task's GP-MDS settings are its defaults, minus selection
-        assert settings["lengthscale"] == r["config"]["lengthscale"]
+        assert settings["lengthscale"] == r["config"]["gpmds"]["lengthscale"]
         assert "angle_tol" not in settings
     assert hook.policies, "no learning update"
     assert isinstance(hook.policies[0], KINDS[learner])
@@ -81,7 +82,7 @@ def test_learner_settings_override_the_task_defaults_and_bad_ones_fail_first():
         learner_settings={"lengthscale": 0.05},
     )
     assert r["learner_settings"]["lengthscale"] == 0.05
-    assert r["config"]["lengthscale"] != 0.05
+    assert r["config"]["gpmds"]["lengthscale"] != 0.05
     with pytest.raises(UnknownLearnerError, match="valid: gpmds"):
         run_task("reach-obstacle-v1", "wam", 0, "perfect", dict(SHORT), learner="nope")
     with pytest.raises(UnknownLearnerError, match="no setting"):
@@ -101,7 +102,7 @@ def test_lasa_arm_learner_is_the_planar_model():
     overrides = {"n_protocol_starts": 0, "max_episodes": 1}
     r = run_task("lasa-arm-v1", "kuka", 0, "none", overrides, hook=hook, learner="additive-gp")
     assert r["learner"] == "additive-gp"
-    assert r["learner_settings"]["lengthscale"] == r["config"]["lasa_lengthscale"]
+    assert r["learner_settings"]["lengthscale"] == r["config"]["gpmds"]["lengthscale"]
     planar = hook.policies[0]
     assert isinstance(planar.model, AdditiveGP) and planar.model.dim == 2
     assert r["points_kept"] == planar.n_points > 0  # learned from the demos before any episode

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
 from envs.exceptions import UnknownNameError
 from envs.tasks.base import Intent
+from envs.tasks.config import override
 from envs.tasks.paths import ReferencePath
 from envs.teaching.teacher import PROFILES, ScriptedTeacher
 
@@ -43,7 +42,7 @@ def test_none_never_intervenes(config, intent):
 
 
 def test_perfect_takes_over_beyond_the_tolerance_and_drives_back(config, intent):
-    config = dataclasses.replace(config, teacher_correction_time=2.0, teacher_budget=3.0)
+    config = override(config, {"teacher.correction_time": 2.0, "teacher.budget": 3.0})
     t = ScriptedTeacher("perfect", config, np.random.default_rng(0))
     t.begin_episode(intent)
     v_away = np.array([0.0, 0.1, 0.0])  # the policy drifts off the path
@@ -66,11 +65,11 @@ def test_corrections_are_bounded_and_recorded(config, intent):
     corrections = t.episode_corrections
     assert corrections, "the teacher never intervened"
     for c in corrections:
-        assert c.duration <= config.teacher_correction_time + 1e-9
+        assert c.duration <= config.teacher.correction_time + 1e-9
         assert c.X.shape == c.Xdot.shape and c.X.shape[1] == 3
         steps = round(c.duration / DT)
         assert len(c.X) == -(-steps // config.record_every)  # one pair every 10 steps
-    assert t.time_used <= config.teacher_budget + DT
+    assert t.time_used <= config.teacher.budget + DT
     assert active.sum() * DT == pytest.approx(t.time_used)
     assert len(t.take_finished()) == len(corrections)
     assert t.take_finished() == []
@@ -98,8 +97,8 @@ def test_late_waits_longer_and_corrects_partially(config, intent):
     far = np.array([0.55, 0.025, 0.3])
     v_l, on_l = late.act(0.0, far, v_policy, np.inf)
     assert on_l
-    v_full = intent.path.pursuit_velocity(far, config.teacher_speed, config.teacher_lookahead)
-    b = config.teacher_late_blend
+    v_full = intent.path.pursuit_velocity(far, config.teacher.speed, config.teacher.lookahead)
+    b = config.teacher.late_blend
     np.testing.assert_allclose(v_l, b * v_full + (1 - b) * v_policy)
     del v_p
 

@@ -5,12 +5,11 @@ No simulation: the teacher is driven with ideal tracking (x += v dt). See docs/t
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
 from envs.tasks.base import Intent
+from envs.tasks.config import override
 from envs.tasks.paths import ReferencePath
 from envs.teaching.teacher import ScriptedTeacher
 
@@ -21,8 +20,8 @@ LINE = np.stack([np.linspace(0.5, 0.7, 201), np.zeros(201), np.full(201, 0.3)], 
 @pytest.fixture
 def config(config):
     """The shared teacher config with 1 cm noise and a late factor of 2."""
-    return dataclasses.replace(
-        config, teacher_noise=0.01, teacher_late_factor=2.0, teacher_late_blend=0.6
+    return override(
+        config, {"teacher.noise": 0.01, "teacher.late_factor": 2.0, "teacher.late_blend": 0.6}
     )
 
 
@@ -90,12 +89,12 @@ def test_late_settings(config):
 # ------------------------------------------------------------------ noise
 @pytest.mark.parametrize("noise", [0.01, 0.002])
 def test_noisy_commands_have_the_configured_spread(config, noise):
-    config = dataclasses.replace(
-        config, teacher_noise=noise, teacher_correction_time=10.0, teacher_budget=10.0
+    config = override(
+        config, {"teacher.noise": noise, "teacher.correction_time": 10.0, "teacher.budget": 10.0}
     )
     t = teacher("noisy", config, seed=3)
     x = off_path(0.05)
-    speed, look = config.teacher_speed, config.teacher_lookahead
+    speed, look = config.teacher.speed, config.teacher.lookahead
     clean = t._intent.path.pursuit_velocity(x, speed, look)
     dv = []
     for k in range(2000):
@@ -112,14 +111,14 @@ def test_noisy_draws_from_the_run_generator(config):
     v, _ = a.act(0.0, off_path(0.05), np.zeros(3), np.inf)
     rng = np.random.default_rng(11)
     clean = a._intent.path.pursuit_velocity(
-        off_path(0.05), config.teacher_speed, config.teacher_lookahead
+        off_path(0.05), config.teacher.speed, config.teacher.lookahead
     )
-    np.testing.assert_array_equal(v, clean + rng.normal(0.0, config.teacher_noise, 3))
+    np.testing.assert_array_equal(v, clean + rng.normal(0.0, config.teacher.noise, 3))
 
 
 # ------------------------------------------------------------------ release
 def test_release_at_the_end_of_an_open_path(config):
-    config = dataclasses.replace(config, teacher_correction_time=10.0, teacher_budget=10.0)
+    config = override(config, {"teacher.correction_time": 10.0, "teacher.budget": 10.0})
     t = teacher("perfect", config)
     end = LINE[-1]
     assert t.act(0.0, end + np.array([0.0, 0.011, 0.0]), np.zeros(3), np.inf)[1]
@@ -133,7 +132,7 @@ def test_release_at_the_end_of_an_open_path(config):
 
 
 def test_no_release_at_the_end_of_a_closed_path(config):
-    config = dataclasses.replace(config, teacher_correction_time=10.0, teacher_budget=10.0)
+    config = override(config, {"teacher.correction_time": 10.0, "teacher.budget": 10.0})
     ring = np.array([[0.6, 0.0, 0.3], [0.6, 0.1, 0.3], [0.5, 0.1, 0.3], [0.5, 0.0, 0.3]])
     t = teacher("perfect", config, intent=Intent(ReferencePath(ring, closed=True)))
     assert t.act(0.0, ring[-1] + np.array([0.0, -0.02, 0.0]), np.zeros(3), np.inf)[1]
@@ -144,9 +143,9 @@ def test_no_release_at_the_end_of_a_closed_path(config):
 @pytest.mark.parametrize("limit", ["correction_time", "budget"])
 def test_release_after_the_correction_time_and_within_the_budget(config, limit):
     if limit == "correction_time":
-        config = dataclasses.replace(config, teacher_correction_time=0.1, teacher_budget=10.0)
+        config = override(config, {"teacher.correction_time": 0.1, "teacher.budget": 10.0})
     else:
-        config = dataclasses.replace(config, teacher_correction_time=10.0, teacher_budget=0.1)
+        config = override(config, {"teacher.correction_time": 10.0, "teacher.budget": 0.1})
     t = teacher("perfect", config)
     x = off_path(0.05)
     n_on = 0
@@ -178,7 +177,7 @@ def test_a_new_episode_resets_the_teacher(config):
 # ------------------------------------------------------------------ recorded pairs
 @pytest.mark.parametrize("profile", ["perfect", "noisy", "late"])
 def test_recorded_pairs_are_what_was_commanded(config, profile):
-    config = dataclasses.replace(config, teacher_correction_time=10.0, teacher_budget=10.0)
+    config = override(config, {"teacher.correction_time": 10.0, "teacher.budget": 10.0})
     t = teacher(profile, config, seed=4)
     x = off_path(0.03)
     v_policy = np.array([0.0, 0.05, 0.0])
@@ -198,14 +197,14 @@ def test_recorded_pairs_are_what_was_commanded(config, profile):
     assert t.time_used == pytest.approx(95 * DT)
     if profile == "late":
         clean = t._intent.path.pursuit_velocity(
-            xs[0], config.teacher_speed, config.teacher_lookahead
+            xs[0], config.teacher.speed, config.teacher.lookahead
         )
         np.testing.assert_allclose(vs[0], 0.6 * clean + 0.4 * v_policy, rtol=1e-12)
 
 
 def test_recording_rate_follows_record_every(config):
-    config = dataclasses.replace(
-        config, record_every=3, teacher_correction_time=10.0, teacher_budget=10.0
+    config = override(
+        config, {"record_every": 3, "teacher.correction_time": 10.0, "teacher.budget": 10.0}
     )
     t = teacher("perfect", config)
     for k in range(10):
@@ -233,7 +232,7 @@ def test_state_before_the_first_episode(config):
 
 
 def test_correction_time_counts_from_the_takeover(config):
-    config = dataclasses.replace(config, teacher_correction_time=0.1, teacher_budget=10.0)
+    config = override(config, {"teacher.correction_time": 0.1, "teacher.budget": 10.0})
     t = teacher("perfect", config)
     x = off_path(0.05)
     assert not t.act(0.9, off_path(0.0), np.zeros(3), np.inf)[1]
