@@ -185,7 +185,7 @@ def _cmd_lasa(args: argparse.Namespace) -> int:
     print("overall (mean over shapes; MSE median):")
     for method, s in summary.items():
         print(
-            f"  {method:<11} success ID {s['success_rate_id']:.1%} OOD {s['success_rate_ood']:.1%} "
+            f"  {method:<13} success ID {s['success_rate_id']:.1%} OOD {s['success_rate_ood']:.1%} "
             f"all {s['success_rate_all']:.1%} | MRD ID {s['mean_reference_distance_id']:.4f} "
             f"OOD {s['mean_reference_distance_ood']:.4f} | DTW {s['dtw']:.4f} | "
             f"MSE {s['velocity_mse_heldout_median']:.4f} | kept {s['points_kept_mean']:.0f} | "

@@ -10,26 +10,19 @@ API (and re-exports the public names defined here).
 
 from __future__ import annotations
 
-import contextlib
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from scipy.linalg import solve_triangular
 from scipy.optimize import minimize
 
-from lmds.exceptions import LearnerLoadError, LMDSError
+from lmds.exceptions import LearnerLoadError, LPVDSFitError
 
 #: Weight of the pairs whose direction V already decreases along in J(P) (ds-opt's w).
 P_WEIGHT = 1e-4
 
 #: Ridge on the normalised matrices in the programme's objective.
 _RIDGE = 1e-8
-
-
-class LPVDSFitError(LMDSError, RuntimeError):
-    """The LPV-DS semidefinite programme could not be solved (the message gives the
-    solver and its status)."""
 
 
 def _max_sym_eig(M: np.ndarray) -> float:
@@ -97,15 +90,6 @@ def min_points(n_components: int, dim: int) -> int:
     ``N d`` velocity equations outnumber the ``K d^2`` unknowns of the A_k.
     """
     return int(n_components) * (int(dim) + 1)
-
-
-def one_blas_thread() -> contextlib.AbstractContextManager[Any]:
-    """One BLAS thread while the context lasts (``threadpoolctl``; a no-op without it)."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # a dependency, but absent after `pip install --no-deps`: slower
-        return contextlib.nullcontext()
-    return threadpool_limits(limits=1, user_api="blas")
 
 
 # ---------------------------------------------------------------------------- step 1

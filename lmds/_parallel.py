@@ -366,3 +366,16 @@ def map_ordered(
             while next_index in buffered:
                 yield next_index, buffered.pop(next_index)
                 next_index += 1
+
+
+def one_blas_thread() -> contextlib.AbstractContextManager[Any]:
+    """One BLAS thread while the context lasts (``threadpoolctl``; a no-op without it).
+
+    The mixture fits (SEDS, LPV-DS) make many tiny matrix products, where BLAS threads
+    only contend (ten times slower on a loaded 2-core machine).
+    """
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # a dependency, but absent after `pip install --no-deps`: slower
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")

@@ -304,4 +304,14 @@ def ds_from_dict(spec: dict[str, Any]) -> DynamicalSystem:
             normal=spec["normal"],
             normal_gain=spec["normal_gain"],
         )
-    raise ModelFormatError(f"unknown dynamical system type {kind!r}; valid: LinearDS, LimitCycleDS")
+    if kind == "SEDS":
+        from lmds.seds import SEDS
+
+        return SEDS.from_dict(spec)
+    if kind == "LPVDS":
+        from lmds.lpvds import LPVDS
+
+        return LPVDS.from_dict(spec)
+    raise ModelFormatError(
+        f"unknown dynamical system type {kind!r}; valid: LinearDS, LimitCycleDS, SEDS, LPVDS"
+    )

@@ -45,3 +45,8 @@ class LearnerLoadError(LMDSError):
 class WorkerError(LMDSError, RuntimeError):
     """A call run in a worker process raised; the message names the original error's
     type and message, then its traceback."""
+
+
+class LPVDSFitError(LMDSError, RuntimeError):
+    """The LPV-DS semidefinite programme could not be solved (the message gives the
+    solver and its status)."""

@@ -83,6 +83,7 @@ from lmds._lpvds_fit import (
     min_points,
     p_objective,
 )
+from lmds._parallel import one_blas_thread
 from lmds._validation import as_points, positive_scalar
 from lmds.dynamics import DynamicalSystem
 from lmds.exceptions import InvalidInputError, ModelFormatError
@@ -447,7 +448,7 @@ def fit_lpvds(
     sub = np.arange(n)
     if n > max_gmm_points:
         sub = np.unique(np.rint(np.linspace(0, n - 1, max_gmm_points)).astype(np.intp))
-    with _steps.one_blas_thread():
+    with one_blas_thread():
         t0 = time.perf_counter()
         priors, means_n, covs_n = _steps.fit_gmm(En[sub], K, seed, reg, n_iter)
         t1 = time.perf_counter()

@@ -27,6 +27,9 @@ from lmds.exceptions import InvalidInputError, UnknownNameError
 #: The kinds of original :func:`fit_original` builds; the first is the default.
 ORIGINALS = ("linear", "seds", "lpv-ds")
 
+#: Pairs within this distance of x* [u] are dropped before a learned kind's fit.
+ATTRACTOR_TOL = 1e-6
+
 
 def check_original(kind: str) -> str:
     """``kind`` if it is one of :data:`ORIGINALS`, else :class:`UnknownNameError`."""
@@ -77,6 +80,14 @@ def fit_original(
         return LinearDS(x_star, gain=gain)
     X = as_points(X, x_star.size, "X")
     Xdot = as_points(Xdot, x_star.size, "Xdot")
+    if X.shape[0] != Xdot.shape[0]:
+        raise InvalidInputError(
+            f"X and Xdot must have the same number of rows, got {X.shape[0]} and {Xdot.shape[0]}"
+        )
+    # Pairs at the target (a demo's last sample) carry no direction: the fitters refuse
+    # them, so they are dropped here, as the learners drop them.
+    keep = np.linalg.norm(X - x_star, axis=1) > ATTRACTOR_TOL
+    X, Xdot = X[keep], Xdot[keep]
     if kind == "seds":
         from lmds.seds import fit_seds
 

@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import Bounds, minimize
 
-from lmds._lpvds_fit import one_blas_thread
+from lmds._parallel import one_blas_thread
 from lmds._validation import as_point, as_points, positive_scalar
 from lmds.dynamics import DynamicalSystem, _readonly
 from lmds.exceptions import InvalidInputError, LearnerLoadError, ModelFormatError

@@ -127,6 +127,28 @@ _GMR_UNITS: dict[str, tuple[str, str]] = {
 }
 
 
+_SEDS_UNITS: dict[str, tuple[str, str]] = {
+    "n_components": ("", "Gaussian components"),
+    "objective": ("", "mse (velocity error) or likelihood (joint density)"),
+    "seed": ("", "seed of the EM initialisation"),
+    "max_iter": ("", "maximum L-BFGS-B iterations per fit"),
+    "tol": ("", "L-BFGS-B relative reduction tolerance"),
+    "reg_covar": ("", "added to the covariances' diagonals (normalised units)"),
+    "stability_margin": ("", "A_k + A_k^T <= -2 margin I (normalised units)"),
+}
+
+_LPVDS_UNITS: dict[str, tuple[str, str]] = {
+    "n_components": ("", "Gaussian components K (fewer while there are < K (d + 1) pairs)"),
+    "seed": ("", "seed of the EM initialisation"),
+    "eps": ("", "stability margin, normalised: A_k^T P + P A_k <= -eps (s_v / s_x) I"),
+    "reg_covar": ("", "added to the covariances' diagonals, relative to s_x^2"),
+    "n_iter": ("", "maximum EM iterations per fit"),
+    "max_gmm_points": ("", "the EM runs on at most this many pairs (evenly subsampled)"),
+    "min_attractor_distance": ("u", "pairs at or nearer x* are dropped"),
+    "solver": ("", "SDP solver: CLARABEL or SCS"),
+}
+
+
 @dataclass(frozen=True)
 class _Builtin:
     factory: Callable[..., Any]
@@ -140,6 +162,8 @@ def _builtins() -> dict[str, _Builtin]:
     from lmds.learners.additive_gp import AdditiveGP
     from lmds.learners.baselines import DenseGPMDS, OriginalDS
     from lmds.learners.gmr_learner import GMRLearner
+    from lmds.learners.lpvds_learner import LPVDSLearner
+    from lmds.learners.seds_learner import SEDSLearner
 
     return {
         "gpmds": _Builtin(
@@ -167,12 +191,25 @@ def _builtins() -> dict[str, _Builtin]:
             "(gmr library); no stability guarantee",
             _GMR_UNITS,
         ),
+        "seds": _Builtin(
+            SEDSLearner,
+            "SEDS (Khansari-Zadeh & Billard 2011) re-fitted on all data after each "
+            "demonstration; every A_k + A_k^T negative definite: globally stable at x* by "
+            "construction",
+            _SEDS_UNITS,
+        ),
+        "lpv-ds": _Builtin(
+            LPVDSLearner,
+            "LPV-DS (Figueroa & Billard 2018, EM-GMM variant) re-fitted on all data after "
+            "each demonstration; globally stable by a Lyapunov certificate",
+            _LPVDS_UNITS,
+        ),
         "none": _Builtin(OriginalDS, "the original DS alone; learns nothing", {}),
     }
 
 
 #: Names of the built-in learners, the default first.
-BUILTIN_NAMES = ("gpmds", "gpmds-dense", "additive-gp", "gmr", "none")
+BUILTIN_NAMES = ("gpmds", "gpmds-dense", "additive-gp", "gmr", "seds", "lpv-ds", "none")
 
 
 def _settings_of(
