@@ -171,8 +171,10 @@ def drive(
         "task": "scripted-reach",
         "arm": arm,
         "seed": 0,
-        "success": summaries[-1]["success"],
-        "episodes_to_success": next((s["episode"] + 1 for s in summaries if s["success"]), None),
+        "converged": summaries[-1]["success"],
+        "episodes_to_convergence": next(
+            (s["episode"] + 1 for s in summaries if s["success"]), None
+        ),
         "points_kept": gp.n_points,
         "episodes": summaries,
         "wall_s": wall,

@@ -345,7 +345,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         progress=eprint,
         learner=learner,
         learner_settings=learner_settings,
-    )
+    ).to_dict()
     print(summary_line(result))
     for key, value in result["metrics"].items():
         print(f"  {key}: {value:.4g}" if isinstance(value, float) else f"  {key}: {value}")

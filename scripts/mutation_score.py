@@ -18,9 +18,9 @@ GLOBS = {
     "rollout": ["lmds.rollout.*"],
     "metrics": ["lmds.metrics.*"],
     "rotations": ["lmds.rotations.*"],
-    "reach_tracker": ["envs.tasks.reach_obstacle.xǁReachTrackerǁ*"],
-    "polish_tracker": ["envs.tasks.polish.xǁPolishTrackerǁ*", "envs.tasks.polish.x__wrap*"],
-    "lasa_tracker": ["envs.tasks.lasa_arm.xǁLasaTrackerǁ*"],
+    "reach_tracker": ["envs.tasks.reach_obstacle_v1.xǁReachTrackerǁ*"],
+    "polish_tracker": ["envs.tasks.polish_v1.xǁPolishTrackerǁ*", "envs.tasks.polish_v1.x__wrap*"],
+    "lasa_tracker": ["envs.tasks.lasa_arm_v1.xǁLasaTrackerǁ*"],
     "episode_rules": [
         "envs.tasks.env.x_arm_obstacle_contact*",
         "envs.tasks.env.x_slow_time*",

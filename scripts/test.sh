@@ -25,7 +25,7 @@ export MUJOCO_GL=${MUJOCO_GL:-disable}  # nothing renders; no OpenGL needed
 import numpy as np
 
 from envs.tasks.env import TaskEnv
-from envs.tasks.polish import _min_sqdist_2d
+from envs.tasks.polish_v1 import _min_sqdist_2d
 from envs.tasks.registry import make_task
 
 for mode in ("position", "torque"):

@@ -234,12 +234,13 @@ def make_hook(path: str | None, slice_axis: str = "auto") -> Any:
 
 
 def summary_line(r: dict[str, Any]) -> str:
-    ets = r["episodes_to_success"]
+    ets = r["episodes_to_convergence"]
     t = r["timings"]
     return (
         f"{r['task']:<18} {r['arm']:<5} {r['teacher']:<8} {r.get('learner', 'gpmds'):<11} "
         f"seed {r['seed']:<3} "
-        f"success {'yes' if r['success'] else 'no ':<3} "
+        f"converged {'yes' if r['converged'] else 'no ':<3} "
+        f"solved {'yes' if r['solved'] else 'no ':<3} "
         f"episodes {'-' if ets is None else ets!s:<2} "
         f"eval {r['evaluation_success_rate']:.0%} "
         f"corr {r['correction_time_s']:.1f} s points {r['points_kept']} "

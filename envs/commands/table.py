@@ -98,7 +98,7 @@ RUN_METRICS: dict[str, tuple[str, Callable[[_Group], Any], str]] = {
     "eval_success": ("eval. success", _fig("eval. success"), ".0%"),
     "eval_passed": ("eval. passed", _eval_passed, "s"),
     "episodes": ("episodes to success (median)", _fig("episodes to success"), ".1f"),
-    "episodes_mean": ("episodes to success (mean)", _mean("episodes_to_success"), ".1f"),
+    "episodes_mean": ("episodes to convergence (mean)", _mean("episodes_to_convergence"), ".1f"),
     "teacher_time": ("teacher time [s]", _fig("teacher time"), ".1f"),
     "points": ("points kept", _fig("points kept"), ".0f"),
     "unabsorbed": ("unabsorbed corrections", _mean("unabsorbed_corrections"), ".1f"),

@@ -45,13 +45,13 @@ import numpy as np
 
 from envs.outputs.report_data import (
     Report,
+    _converged_of,
     _fmt,
     _groups,
     _learner,
     _num,
     _pct,
     _seed_key,
-    _success_of,
     load_results,
 )
 from envs.outputs.report_learners import comparison_section, lasa_learner_rows
@@ -88,8 +88,9 @@ def _runs_section(runs: list[dict[str, Any]]) -> list[str]:
             f"| {r['task']} | {r['arm']} | {r.get('teacher', '–')} | "
             + (f"{_learner(r)} | " if several else "")
             + f"{_fmt(r.get('seed'))} | "
-            f"{_fmt(_success_of(r))} | "
-            f"{_fmt(r.get('episodes_to_success'))} | {_pct(r.get('evaluation_success_rate'))} | "
+            f"{_fmt(_converged_of(r))} | "
+            f"{_fmt(r.get('episodes_to_convergence'))} | "
+            f"{_pct(r.get('evaluation_success_rate'))} | "
             f"{_fmt(r.get('points_kept'))} | {_fmt(r.get('correction_time_s'))} | "
             f"`{r['_file']}` |"
         )
@@ -100,8 +101,8 @@ def _runs_section(runs: list[dict[str, Any]]) -> list[str]:
         "|---|---|---|---|---|---|---|",
     ]
     for (task, arm), rs in _groups(runs).items():
-        ok = [s for s in (_success_of(r) for r in rs) if s is not None]
-        ets = [v for v in (_num(r.get("episodes_to_success")) for r in rs) if v is not None]
+        ok = [s for s in (_converged_of(r) for r in rs) if s is not None]
+        ets = [v for v in (_num(r.get("episodes_to_convergence")) for r in rs) if v is not None]
         ev = [v for v in (_num(r.get("evaluation_success_rate")) for r in rs) if v is not None]
         kept = [v for v in (_num(r.get("points_kept")) for r in rs) if v is not None]
         lines.append(

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from envs.exceptions import NotFoundError
+from envs.teaching.result import upgrade
 
 __all__ = ["Report", "load_results"]
 
@@ -88,7 +89,7 @@ def load_results(results_dir: str | os.PathLike[str]) -> Report:
             report.duplicates.append((rel, seen[key]))
             return
         seen[key] = rel
-        report.runs.append({**run, "_file": rel})
+        report.runs.append({**upgrade(run), "_file": rel})
 
     for path in sorted(root.rglob("*.json")):
         rel = str(path.relative_to(root))
@@ -149,15 +150,10 @@ def _points_of(ep: dict[str, Any]) -> float | None:
     return None
 
 
-def _success_of(run: dict[str, Any]) -> bool | None:
-    value = run.get("success")
-    if isinstance(value, bool):
-        return value
-    if isinstance(value, dict):  # e.g. {"value": true, ...}
-        for key in ("value", "success", "all"):
-            if isinstance(value.get(key), bool):
-                return value[key]
-    return None
+def _converged_of(run: dict[str, Any]) -> bool | None:
+    """The run's ``converged`` flag (a version 1 document's ``success``), or None."""
+    value = run.get("converged", run.get("success"))
+    return value if isinstance(value, bool) else None
 
 
 def _seed_key(run: dict[str, Any]) -> tuple[int, str]:

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from envs.outputs.report_data import _fmt, _num, _pct, _success_of
+from envs.outputs.report_data import _converged_of, _fmt, _num, _pct
 
 __all__ = [
     "DEFAULT_LEARNER",
@@ -90,8 +90,8 @@ def figures(rs: list[dict[str, Any]]) -> dict[str, Any]:
         ``teacher time`` [s], ``points kept``, ``learning time`` [s] per run (means),
         ``query time`` [us] per velocity call (mean).
     """
-    ok = [s for s in (_success_of(r) for r in rs) if s is not None]
-    ets = [v for v in (_num(r.get("episodes_to_success")) for r in rs) if v is not None]
+    ok = [s for s in (_converged_of(r) for r in rs) if s is not None]
+    ets = [v for v in (_num(r.get("episodes_to_convergence")) for r in rs) if v is not None]
     return {
         "runs": len(rs),
         "loop converged": float(np.mean(ok)) if ok else None,

@@ -11,11 +11,11 @@ from typing import Any
 import numpy as np
 
 from envs.outputs.report_data import (
+    _converged_of,
     _error_of,
     _groups,
     _num,
     _points_of,
-    _success_of,
 )
 
 
@@ -67,7 +67,7 @@ def _plot_success(runs: list[dict[str, Any]], path: Path) -> Path:
         rates, evals, counts = [], [], []
         for t in tasks:
             rs = groups.get((t, arm), [])
-            ok = [s for s in (_success_of(r) for r in rs) if s is not None]
+            ok = [s for s in (_converged_of(r) for r in rs) if s is not None]
             rates.append(np.mean(ok) if ok else np.nan)
             counts.append(len(ok))
             ev = [v for v in (_num(r.get("evaluation_success_rate")) for r in rs) if v is not None]
@@ -103,12 +103,14 @@ def _plot_episodes_to_success(runs: list[dict[str, Any]], path: Path) -> Path:
     colors = _arm_colors(arms)
     values = []
     for rs in groups.values():
-        values.extend(v for v in (_num(r.get("episodes_to_success")) for r in rs) if v is not None)
+        values.extend(
+            v for v in (_num(r.get("episodes_to_convergence")) for r in rs) if v is not None
+        )
     top = (max(values) if values else 1.0) + 1.0
     fig, ax = plt.subplots(figsize=(max(5.0, 1.0 * len(groups) + 2), 4.2))
     rng = np.random.default_rng(0)  # jitter only
     for i, ((_, arm), rs) in enumerate(groups.items()):
-        ok = [v for v in (_num(r.get("episodes_to_success")) for r in rs) if v is not None]
+        ok = [v for v in (_num(r.get("episodes_to_convergence")) for r in rs) if v is not None]
         never = len(rs) - len(ok)
         jitter = rng.uniform(-0.12, 0.12, len(ok))
         ax.scatter(i + jitter, ok, color=colors[arm], s=28, zorder=3)

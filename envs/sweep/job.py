@@ -31,7 +31,7 @@ def execute(job: dict[str, Any], hook: Any = None) -> dict[str, Any]:
         dict(job["overrides"]),
         hook=hook,
         **kwargs,
-    )
+    ).to_dict()
 
 
 def trivial(job: dict[str, Any]) -> dict[str, Any]:

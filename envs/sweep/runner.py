@@ -110,9 +110,10 @@ class Progress:
         if job.learner:
             what += f" learner {job.learner}"
         if status == "ok":
-            ets = value.get("episodes_to_success")
+            ets = value.get("episodes_to_convergence")
             tail = (
-                f"ok: success {'yes' if value.get('success') else 'no'}, "
+                f"ok: converged {'yes' if value.get('converged') else 'no'}, "
+                f"solved {'yes' if value.get('solved') else 'no'}, "
                 f"episodes {'-' if ets is None else ets}, "
                 f"eval {value.get('evaluation_success_rate', 0.0):.0%}"
             )

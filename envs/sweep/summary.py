@@ -16,19 +16,23 @@ def summarise_suite(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
     Returns:
         Rows sorted by task, arm, teacher, learner: ``runs`` (results), ``failed``,
-        ``success_rate``, ``episodes_to_success_mean``, ``evaluation_success_rate``,
+        ``converged_rate`` (runs whose loop converged), ``solved_rate`` (converged and
+        the held-out evaluation passed), ``episodes_to_convergence_mean``,
+        ``evaluation_success_rate``,
         ``correction_time_s_mean`` [s], ``points_kept_mean``, the real-time factors and
         ``wall_s`` (sum of the runs' times) [s]; rates and means are None without results.
     """
+    from envs.teaching.result import upgrade
+
     groups: dict[tuple[str, ...], list[dict[str, Any]]] = {}
-    for r in results:
+    for r in map(upgrade, results):
         ident = (r["task"], r["arm"], r["teacher"], r.get("learner") or "")
         groups.setdefault(ident, []).append(r)
     rows = []
     for (task, arm, teacher, learner), group in sorted(groups.items()):
         rs = [r for r in group if r.get("run_status", "ok") == "ok"]
         n = len(rs)
-        ets = [r["episodes_to_success"] for r in rs if r["episodes_to_success"] is not None]
+        ets = [r["episodes_to_convergence"] for r in rs if r["episodes_to_convergence"] is not None]
         row: dict[str, Any] = {"task": task, "arm": arm, "teacher": teacher}
         if learner:
             row["learner"] = learner
@@ -36,8 +40,9 @@ def summarise_suite(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
             {
                 "runs": n,
                 "failed": len(group) - n,
-                "success_rate": sum(r["success"] for r in rs) / n if n else None,
-                "episodes_to_success_mean": sum(ets) / len(ets) if ets else None,
+                "converged_rate": sum(r["converged"] for r in rs) / n if n else None,
+                "solved_rate": sum(r["solved"] for r in rs) / n if n else None,
+                "episodes_to_convergence_mean": sum(ets) / len(ets) if ets else None,
                 "evaluation_success_rate": (
                     sum(r["evaluation_success_rate"] for r in rs) / n if n else None
                 ),
@@ -75,7 +80,8 @@ def format_table(rows: list[dict[str, Any]]) -> str:
     learner = any("learner" in r for r in rows)
     head = f"{'task':<18} {'arm':<5} {'teacher':<8} " + (f"{'learner':<10} " if learner else "")
     head += (
-        f"{'runs':>4} {'failed':>6} {'success':>8} {'episodes':>8} {'eval':>6} {'corr s':>7} "
+        f"{'runs':>4} {'failed':>6} {'converged':>9} {'solved':>6} {'episodes':>8} "
+        f"{'eval':>6} {'corr s':>7} "
         f"{'points':>7} {'RTF tr':>7} {'RTF ev':>7}"
     )
     lines = [head, "-" * len(head)]
@@ -84,8 +90,9 @@ def format_table(rows: list[dict[str, Any]]) -> str:
         if learner:
             line += f"{r.get('learner', ''):<10} "
         line += (
-            f"{r['runs']:>4} {r['failed']:>6} {_fmt(r['success_rate'], '.0%', 8)} "
-            f"{_fmt(r['episodes_to_success_mean'], '.1f', 8)} "
+            f"{r['runs']:>4} {r['failed']:>6} {_fmt(r['converged_rate'], '.0%', 9)} "
+            f"{_fmt(r['solved_rate'], '.0%', 6)} "
+            f"{_fmt(r['episodes_to_convergence_mean'], '.1f', 8)} "
             f"{_fmt(r['evaluation_success_rate'], '.0%', 6)} "
             f"{_fmt(r['correction_time_s_mean'], '.1f', 7)} "
             f"{_fmt(r['points_kept_mean'], '.0f', 7)} "

@@ -7,11 +7,11 @@ registry's built-in list.
 
 from envs.tasks.base import Intent, StartBoxConfig, StepInfo, Task, TaskConfig
 from envs.tasks.env import TaskEnv
-from envs.tasks.lasa_arm import LasaArm, LasaArmConfig
+from envs.tasks.lasa_arm_v1 import LasaArm, LasaArmConfig
 from envs.tasks.lasa_arm_v2 import LasaArmV2, LasaArmV2Config
-from envs.tasks.polish import Polish, PolishConfig
+from envs.tasks.polish_v1 import Polish, PolishConfig
 from envs.tasks.polish_v2 import PolishV2, PolishV2Config
-from envs.tasks.reach_obstacle import ReachObstacle, ReachObstacleConfig
+from envs.tasks.reach_obstacle_v1 import ReachObstacle, ReachObstacleConfig
 
 __all__ = [
     "Intent",

@@ -11,7 +11,7 @@ The policy (:class:`PlanarPolicy`) is a 2-D learner in the plane, in normalised 
 the linear original DS ``f(p) = -ds_gain p`` with the LASA benchmark's GP-MDS settings
 (the ``gpmds.*`` keys, normalised units); off the plane a linear law pulls the end effector back
 (``normal_gain``). :class:`LasaPlaneTask` holds the mapping, the scene and the learner;
-``lasa-arm-v1`` (:mod:`envs.tasks.lasa_arm`) and ``lasa-arm-v2``
+``lasa-arm-v1`` (:mod:`envs.tasks.lasa_arm_v1`) and ``lasa-arm-v2``
 (:mod:`envs.tasks.lasa_arm_v2`) add their starts, intents and success criteria.
 """
 

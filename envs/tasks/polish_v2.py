@@ -8,7 +8,7 @@ elliptic pattern's major semi-axis, aspect, yaw about the surface normal and dir
 The arm carries a compliant tool (:mod:`envs.robot.tool`: a stick on a spring-damper
 slide ending in a 1 cm collision sphere). The velocity interface is kept: the learned DS
 lives in the surface plane (a 2-D model in the surface frame, metres, original DS linear
-to the spot, drawn by :class:`envs.tasks.lasa_arm.PlanarPolicy` with no normal gain),
+to the spot, drawn by :class:`envs.tasks.lasa_arm_v1.PlanarPolicy` with no normal gain),
 and the environment replaces the normal component of every command (the policy's or the
 teacher's) by the admittance law of :mod:`envs.tasks.force` on the contact force
 between the tool's sphere and the surface (``mj_contactForce``).
@@ -40,15 +40,15 @@ from envs.robot.tool import ContactForce, ToolSpec
 from envs.tasks.base import Intent, Task, TaskConfig, TeacherConfig
 from envs.tasks.force import ForceAdmittance, force_band
 from envs.tasks.paths import ReferencePath
-from envs.tasks.polish import POLISH_GPMDS, POLISH_TEACHER, PolishTracker
 from envs.tasks.polish_geometry import RANGES, PolishGeometry, draw_geometry
+from envs.tasks.polish_v1 import POLISH_GPMDS, POLISH_TEACHER, PolishTracker
 from lmds.settings import GPMDSSettings
 
 if TYPE_CHECKING:
     import mujoco
 
     from envs.robot.scene import SceneNames
-    from envs.tasks.lasa_arm import PlanarPolicy
+    from envs.tasks.lasa_arm_v1 import PlanarPolicy
 
 __all__ = ["PolishV2", "PolishV2Config", "PolishV2Tracker", "default_config"]
 
@@ -379,7 +379,7 @@ class PolishV2(Task):
         """The policy: learner ``name`` in the surface plane (2-D, metres, the config's
         GP-MDS settings), drawn in the world by a :class:`PlanarPolicy` whose normal
         component is zero (the force law gives it); see :meth:`Task.make_learner`."""
-        from envs.tasks.lasa_arm import PlanarPolicy
+        from envs.tasks.lasa_arm_v1 import PlanarPolicy
         from envs.tasks.learners import build_learner
 
         model, resolved = build_learner(name, self.original_ds(), self.gpmds_settings(), settings)

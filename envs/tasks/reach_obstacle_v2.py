@@ -18,7 +18,7 @@ Evaluation starts lie ``eval_offset`` (default 5 cm) outside the training box: a
 the box in the max norm.
 
 The teacher's intent, the success criterion and the episode's end are those of
-``reach-obstacle-v1`` (:mod:`envs.tasks.reach_obstacle`).
+``reach-obstacle-v1`` (:mod:`envs.tasks.reach_obstacle_v1`).
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ import numpy as np
 from envs.exceptions import ConfigError
 from envs.robot.controller import WORKSPACES
 from envs.tasks.base import FLANGE_RADIUS, TASK_GPMDS, TaskConfig
-from envs.tasks.reach_obstacle import ReachObstacle
+from envs.tasks.reach_obstacle_v1 import ReachObstacle
 from lmds.settings import GPMDSSettings
 
 __all__ = [

@@ -13,11 +13,11 @@ from typing import Any
 from envs.exceptions import ConfigError, UnknownNameError
 from envs.tasks.config import override
 from envs.tasks.env import TaskEnv
-from envs.tasks.lasa_arm import LasaArm
+from envs.tasks.lasa_arm_v1 import LasaArm
 from envs.tasks.lasa_arm_v2 import LasaArmV2
-from envs.tasks.polish import Polish
+from envs.tasks.polish_v1 import Polish
 from envs.tasks.polish_v2 import PolishV2
-from envs.tasks.reach_obstacle import ReachObstacle
+from envs.tasks.reach_obstacle_v1 import ReachObstacle
 from envs.tasks.reach_obstacle_v2 import ReachObstacleV2
 
 __all__ = ["all_names", "get", "load", "make_task", "register"]

@@ -35,6 +35,7 @@ from envs.tasks.config import config_to_dict
 from envs.tasks.env import TaskEnv
 from envs.tasks.registry import make_task
 from envs.teaching.hooks import NullHook, RunHook, StepRecord, modulation
+from envs.teaching.result import RunResult
 from envs.teaching.teacher import ScriptedTeacher
 from envs.versions import versions
 from lmds._parallel import raise_pending_interrupt
@@ -226,8 +227,8 @@ def run_task(
     progress: Progress | None = None,
     learner: str = "gpmds",
     learner_settings: dict[str, Any] | None = None,
-) -> dict[str, Any]:
-    """Run the incremental loop on one task and return the result document.
+) -> RunResult:
+    """Run the incremental loop on one task and return its result.
 
     Args:
         name: task name (see :data:`envs.ALL`).
@@ -246,13 +247,13 @@ def run_task(
         learner_settings: the learner's settings (override the defaults).
 
     Returns:
-        A JSON-able dict: task, arm, seed, teacher, learner, learner_settings (resolved),
-        config (resolved), geometry (the task's geometry; for the v2 tasks the one drawn
-        from the seed), success, converged (the loop reached an episode that succeeded
-        and left the model unchanged, :func:`converged_episode`; ``success`` is the same
-        flag), solved (converged and at least :data:`SOLVED_EVALUATION_RATE` of the
-        held-out evaluation succeeded), episodes_to_success, unabsorbed_corrections
-        (training corrections that added no point), correction_time_s, points_kept, metrics,
+        A :class:`envs.teaching.result.RunResult` (``to_dict()``: the JSON document):
+        what ran (learner_settings and config resolved; geometry: the task's, for the v2
+        tasks the one drawn from the seed), converged (the loop reached an episode that
+        succeeded and left the model unchanged, :func:`converged_episode`), solved
+        (converged and at least :data:`SOLVED_EVALUATION_RATE` of the held-out evaluation
+        succeeded), episodes_to_convergence, unabsorbed_corrections (training corrections
+        that added no point), correction_time_s, points_kept, metrics,
         evaluation_success_rate, episodes, evaluation, timings, versions.
 
     Raises:
@@ -308,14 +309,14 @@ def _run_loop(
     say: Any,
     t_start: float,
     info: dict[str, Any],
-) -> dict[str, Any]:
+) -> RunResult:
     run = _Run(env, policy, teach, hook)
     if policy.n_points:  # a policy learned before any episode (lasa-arm): show its field
         hook.learning_update(0, policy, run.region)
     setup_s = time.perf_counter() - t_start
 
     episodes_out: list[dict[str, Any]] = []
-    to_success: int | None = None
+    to_convergence: int | None = None
     min_episodes = int(getattr(task.config, "min_episodes", 1))
     for k in range(task.config.max_episodes):
         start = task.training_start(env.rng)
@@ -328,7 +329,7 @@ def _run_loop(
             f"{s['points_total']} points"
         )
         if k + 1 >= min_episodes and converged_episode(s):
-            to_success = k + 1
+            to_convergence = k + 1
             break
 
     evaluation: list[dict[str, Any]] = []
@@ -369,29 +370,28 @@ def _run_loop(
         "real_time_factor_train": run.sim["train"] / max(run.wall["train"], 1e-9),
         "real_time_factor_eval": run.sim["eval"] / max(run.wall["eval"], 1e-9),
     }
-    converged = to_success is not None
-    result = {
-        "task": task.name,
-        "arm": task.arm,
-        "seed": int(seed),
-        "teacher": teacher,
-        "learner": info["learner"],
-        "learner_settings": info["learner_settings"],
-        "config": cfg,
-        "geometry": task.geometry(),
-        "success": converged,
-        "converged": converged,
-        "solved": converged and eval_rate >= SOLVED_EVALUATION_RATE,
-        "episodes_to_success": to_success,
-        "unabsorbed_corrections": int(sum(e["unabsorbed_corrections"] for e in episodes_out)),
-        "correction_time_s": float(sum(e["correction_time_s"] for e in episodes_out)),
-        "points_kept": int(policy.n_points),
-        "metrics": metrics,
-        "evaluation_success_rate": eval_rate,
-        "episodes": episodes_out,
-        "evaluation": evaluation,
-        "timings": timings,
-        "versions": versions(),
-    }
-    hook.run_end(result)
+    converged = to_convergence is not None
+    result = RunResult(
+        task=task.name,
+        arm=task.arm,
+        seed=int(seed),
+        teacher=teacher,
+        learner=info["learner"],
+        learner_settings=info["learner_settings"],
+        config=cfg,
+        geometry=task.geometry(),
+        converged=converged,
+        solved=converged and eval_rate >= SOLVED_EVALUATION_RATE,
+        episodes_to_convergence=to_convergence,
+        unabsorbed_corrections=int(sum(e["unabsorbed_corrections"] for e in episodes_out)),
+        correction_time_s=float(sum(e["correction_time_s"] for e in episodes_out)),
+        points_kept=int(policy.n_points),
+        metrics=metrics,
+        evaluation_success_rate=eval_rate,
+        episodes=episodes_out,
+        evaluation=evaluation,
+        timings=timings,
+        versions=versions(),
+    )
+    hook.run_end(result.to_dict())
     return result

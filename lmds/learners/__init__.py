@@ -7,7 +7,7 @@
   :mod:`lmds.learners.registry`).
 - Built-ins: ``gpmds`` (:class:`lmds.GPMDS`), ``gpmds-dense`` (:class:`DenseGPMDS`),
   ``additive-gp`` (:class:`AdditiveGP`), ``gmr`` (:class:`GMRLearner`), ``none``
-  (:class:`OriginalDS`).
+  (:class:`NoLearning`).
 - :mod:`lmds.learners.stability`: reach fraction and spurious-attractor search.
 
 Every learner receives the same pairs; what it keeps is its own business: GP-MDS
@@ -18,7 +18,7 @@ keeps nothing. ``add_demonstration`` returns the count kept.
 """
 
 from lmds.learners.additive_gp import AdditiveGP, AdditiveParameters
-from lmds.learners.baselines import DenseGPMDS, OriginalDS
+from lmds.learners.baselines import DenseGPMDS, NoLearning
 from lmds.learners.gmr_learner import GMRLearner
 from lmds.learners.protocol import Learner, SupportsParameters, SupportsSave
 from lmds.learners.registry import (
@@ -42,7 +42,7 @@ __all__ = [
     "GMRLearner",
     "Learner",
     "LearnerInfo",
-    "OriginalDS",
+    "NoLearning",
     "SettingInfo",
     "SupportsParameters",
     "SupportsSave",

@@ -58,7 +58,7 @@ class DenseGPMDS(GPMDS):
         super().__init__(original, settings, **overrides, angle_tol=0.0, speed_tol=0.0)
 
 
-class OriginalDS(OnOriginal):
+class NoLearning(OnOriginal):
     """The original dynamics alone, learning nothing (learner ``none``).
 
     ``velocity`` is f's; :meth:`add_demonstration` checks its input and keeps no
@@ -91,4 +91,4 @@ class OriginalDS(OnOriginal):
         return 0
 
     def __repr__(self) -> str:
-        return f"OriginalDS({self._f!r})"
+        return f"NoLearning({self._f!r})"

@@ -160,7 +160,7 @@ class _Builtin:
 def _builtins() -> dict[str, _Builtin]:
     from lmds.gpmds import GPMDS
     from lmds.learners.additive_gp import AdditiveGP
-    from lmds.learners.baselines import DenseGPMDS, OriginalDS
+    from lmds.learners.baselines import DenseGPMDS, NoLearning
     from lmds.learners.gmr_learner import GMRLearner
     from lmds.learners.lpvds_learner import LPVDSLearner
     from lmds.learners.seds_learner import SEDSLearner
@@ -204,7 +204,7 @@ def _builtins() -> dict[str, _Builtin]:
             "each demonstration; globally stable by a Lyapunov certificate",
             _LPVDS_UNITS,
         ),
-        "none": _Builtin(OriginalDS, "the original DS alone; learns nothing", {}),
+        "none": _Builtin(NoLearning, "the original DS alone; learns nothing", {}),
     }
 
 

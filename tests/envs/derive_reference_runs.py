@@ -63,7 +63,7 @@ def derive(task: str, arm: str, seed: int) -> tuple[dict[str, Any], float]:
     from envs.teaching.loop import run_task
 
     t0 = time.perf_counter()
-    result = run_task(task, arm, seed, TEACHER)
+    result = run_task(task, arm, seed, TEACHER).to_dict()
     if result["learner"] != "gpmds":
         raise RuntimeError(f"the references are of the gpmds learner, got {result['learner']!r}")
     return reference_record(result), time.perf_counter() - t0

@@ -19,8 +19,10 @@ TOP_KEYS = {
     "arm",
     "seed",
     "config",
-    "success",
-    "episodes_to_success",
+    "result_version",
+    "converged",
+    "solved",
+    "episodes_to_convergence",
     "correction_time_s",
     "points_kept",
     "metrics",
@@ -107,7 +109,8 @@ def test_run_writes_the_result_and_same_seed_gives_the_same_json(tmp_path):
     assert a["task"] == "reach-obstacle-v1" and a["arm"] == "wam" and a["seed"] == 4
     assert a["config"]["success_tolerance"] == 0.012  # from the file
     assert a["config"]["max_episodes"] == 2  # --episodes wins over the file
-    assert isinstance(a["success"], bool)
+    assert isinstance(a["converged"], bool) and "success" not in a
+    assert a["result_version"] == 2
     assert a["points_kept"] > 0 and a["correction_time_s"] > 0  # the teacher corrected
     assert a["evaluation_success_rate"] in (0.0, 1.0)
     assert set(a["versions"]) >= {"mujoco", "mink", "numpy", "lmds-bench"}
@@ -119,11 +122,11 @@ def test_run_with_the_none_teacher_is_the_failing_baseline(tmp_path, capsys):
     path = tmp_path / "none.json"
     assert main(["run", "reach-obstacle-v1", "--teacher", "none", *FAST, "--json", str(path)]) == 0
     doc = json.loads(path.read_text())
-    assert doc["success"] is False and doc["episodes_to_success"] is None
+    assert doc["converged"] is False and doc["episodes_to_convergence"] is None
     assert doc["points_kept"] == 0 and doc["correction_time_s"] == 0.0
     assert doc["evaluation_success_rate"] == 0.0
     assert all(e["failure"] == "contact" for e in doc["episodes"])
-    assert "success no" in capsys.readouterr().out
+    assert "converged no  solved no" in capsys.readouterr().out
 
 
 class _RecordingHook:
@@ -202,7 +205,7 @@ def test_suite_runs_in_a_process_pool_and_writes_each_run(tmp_path, capsys):
     doc = json.loads(doc_path.read_text())
     assert doc["runs"] == 2 and doc["failed"] == 0
     assert [row["arm"] for row in doc["summary"]] == ["kuka", "wam"]
-    assert all(row["success_rate"] == 0.0 for row in doc["summary"])
+    assert all(row["converged_rate"] == 0.0 for row in doc["summary"])
     run_doc = json.loads((out / files[0]).read_text())
     for ep in run_doc["episodes"] + run_doc["evaluation"]:
         assert 0.0 <= ep["tracking_error_mean"] <= ep["tracking_error_max"]
@@ -236,9 +239,9 @@ def test_report_of_a_missing_folder_is_a_clear_error(tmp_path, capsys):
 def test_same_seed_gives_the_same_result_with_random_teachers(task, teacher, overrides):
     from envs.teaching.loop import run_task
 
-    a, b = (run_task(task, "kuka", 7, teacher, dict(overrides)) for _ in range(2))
+    a, b = (run_task(task, "kuka", 7, teacher, dict(overrides)).to_dict() for _ in range(2))
     assert _strip_timings(a) == _strip_timings(b)
-    c = run_task(task, "kuka", 8, teacher, dict(overrides))
+    c = run_task(task, "kuka", 8, teacher, dict(overrides)).to_dict()
     if teacher == "noisy" and a["correction_time_s"] > 0:
         assert _strip_timings(c) != _strip_timings(a)
 
@@ -258,7 +261,7 @@ def test_hook_sees_the_planar_policy_of_lasa_arm():
 
     hook = Steps()
     overrides = {"n_protocol_starts": 0, "max_episodes": 1}
-    run_task("lasa-arm-v1", "kuka", 0, "none", overrides, hook=hook)
+    run_task("lasa-arm-v1", "kuka", 0, "none", overrides, hook=hook).to_dict()
     kappa = np.array(hook.kappas)
     assert len(kappa) > 1000 and np.isfinite(kappa).all() and (kappa > -1).all()
     assert max(hook.angles) > 0.1  # the learned modulation rotates the linear DS

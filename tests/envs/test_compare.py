@@ -27,7 +27,7 @@ def real_run() -> dict:
     from envs.teaching.loop import run_task
 
     overrides = {"max_episodes": 1, "eval_starts": [[0.5, 0.1, 0.26]], "time_limit": 2.0}
-    return run_task("reach-obstacle-v1", "wam", 0, "perfect", overrides)
+    return run_task("reach-obstacle-v1", "wam", 0, "perfect", overrides).to_dict()
 
 
 def _record(base: dict, task: str, arm: str, learner: str, seed: int, ev: float, **edit) -> dict:

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import envs
-from envs.tasks.lasa_arm import PlanarPolicy
+from envs.tasks.lasa_arm_v1 import PlanarPolicy
 from envs.teaching.loop import run_task
 
 ONE_START = {"eval_starts": [[0.50, 0.10, 0.26]]}
@@ -158,7 +158,7 @@ class RecordingHook:
 def test_run_task_calls_the_hook_abort_when_a_hook_raises():
     hook = RecordingHook(fail_at="episode_start")
     with pytest.raises(RuntimeError, match="hook failed in episode_start"):
-        run_task("reach-obstacle-v1", seed=0, config=ONE_START, episodes=1, hook=hook)
+        run_task("reach-obstacle-v1", seed=0, config=ONE_START, episodes=1, hook=hook).to_dict()
     assert hook.aborted == 1
     assert [e[0] for e in hook.events] == ["run_start", "episode_start"]
 
@@ -169,13 +169,13 @@ def test_run_task_without_abort_lets_the_exception_through():
 
     hook = NoAbort(fail_at="episode_start")
     with pytest.raises(RuntimeError, match="hook failed"):
-        run_task("reach-obstacle-v1", seed=0, config=ONE_START, episodes=1, hook=hook)
+        run_task("reach-obstacle-v1", seed=0, config=ONE_START, episodes=1, hook=hook).to_dict()
 
 
 def test_episode_learning_adds_the_corrections_after_the_episode():
     hook = RecordingHook()
     cfg = {"learning": "episode", "time_limit": 4.0, **ONE_START}
-    res = run_task("reach-obstacle-v1", seed=0, config=cfg, episodes=1, hook=hook)
+    res = run_task("reach-obstacle-v1", seed=0, config=cfg, episodes=1, hook=hook).to_dict()
     ep = res["episodes"][0]
     assert ep["interventions"] >= 1 and ep["points_added"] >= 1
     names = [e[0] for e in hook.events]
@@ -188,7 +188,7 @@ def test_episode_learning_adds_the_corrections_after_the_episode():
 
 def test_a_task_runs_in_torque_mode():
     cfg = {"control_mode": "torque", "time_limit": 4.0, **ONE_START}
-    res = run_task("reach-obstacle-v1", seed=0, config=cfg, episodes=1)
+    res = run_task("reach-obstacle-v1", seed=0, config=cfg, episodes=1).to_dict()
     assert res["config"]["control_mode"] == "torque"
     ep = res["episodes"][0]
     assert ep["steps"] > 100 and ep["duration_s"] == pytest.approx(ep["steps"] * 0.002)

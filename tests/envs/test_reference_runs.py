@@ -21,7 +21,9 @@ relative (tracking errors 5e-12 to 1.2e-11, distances and path lengths about 1e-
 Re-derived when the config nested its GP-MDS and teacher settings (``config.gpmds``,
 ``config.teacher``) and lasa-arm gained ``original``: only the ``config`` entries changed
 form; every other field, and every setting's value, is the same to the bit (the
-lasa-arm-v1 run's ``gpmds`` holds the planar model's values, formerly ``lasa_*``).
+lasa-arm-v1 run's ``gpmds`` holds the planar model's values, formerly ``lasa_*``). And
+again for the result format's version 2 (``envs.teaching.result``): the documents before,
+upgraded by ``upgrade()``, equal the new ones exactly.
 """
 
 from __future__ import annotations
@@ -78,7 +80,7 @@ def test_reference_file_covers_the_four_runs():
     assert sorted(doc["runs"]) == sorted(DERIVE.run_key(*r) for r in DERIVE.RUNS)
     for record in doc["runs"].values():
         assert "timings" not in record and "versions" not in record
-        assert record["success"] is True  # the perfect teacher solves all four
+        assert record["solved"] is True  # the perfect teacher solves all four
         assert len(record["evaluation"]) >= 6
 
 

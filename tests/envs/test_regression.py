@@ -3,11 +3,11 @@
 The cases, their thresholds and the rates measured when they were set are kept in
 ``regression_thresholds.json`` next to this file. A case asserts
 
-- ``min_success_rate``: fraction of seeds whose incremental loop reached an episode that
-  succeeded without intervention (``success`` in the result), and
+- ``min_converged_rate``: fraction of seeds whose incremental loop reached an episode that
+  succeeded without intervention (``converged`` in the result), and
   ``min_evaluation_success_rate``: mean over the seeds of the held-out evaluation success
   rate, for the teacher-corrected cases;
-- ``max_success_rate`` / ``max_evaluation_success_rate`` for the baselines (the original
+- ``max_converged_rate`` / ``max_evaluation_success_rate`` for the baselines (the original
   DS with the ``none`` teacher must keep failing reach-obstacle and polish);
 - ``min_solved_rate`` / ``max_solved_rate``: fraction of seeds whose run is ``solved``
   (converged and the held-out evaluation passed), used by the v2 cases.
@@ -79,12 +79,14 @@ def measure(case: dict[str, Any]) -> dict[str, Any]:
         results = [execute(jobs[0])]
     else:
         results = [r for _, r in map_ordered(execute, jobs, min(WORKERS, len(jobs)))]
-    ets = [r["episodes_to_success"] for r in results if r["episodes_to_success"] is not None]
+    ets = [
+        r["episodes_to_convergence"] for r in results if r["episodes_to_convergence"] is not None
+    ]
     return {
-        "success_rate": float(np.mean([r["success"] for r in results])),
+        "converged_rate": float(np.mean([r["converged"] for r in results])),
         "solved_rate": float(np.mean([r["solved"] for r in results])),
         "evaluation_success_rate": float(np.mean([r["evaluation_success_rate"] for r in results])),
-        "episodes_to_success_mean": float(np.mean(ets)) if ets else None,
+        "episodes_to_convergence_mean": float(np.mean(ets)) if ets else None,
     }
 
 
@@ -116,7 +118,7 @@ def test_thresholds_file_is_consistent():
         if case.get("tier") == "measurement":
             assert case.get("slow"), _case_id(case)
             assert case["seeds"] == list(range(len(case["seeds"]))), _case_id(case)
-    baselines = {(c["task"], c["teacher"]) for c in cases if "max_success_rate" in c}
+    baselines = {(c["task"], c["teacher"]) for c in cases if "max_converged_rate" in c}
     assert {("reach-obstacle-v1", "none"), ("polish-v1", "none")} <= baselines
 
 
@@ -131,7 +133,7 @@ def test_task_success_meets_the_thresholds(case):
     got = measure(case)
     name = _case_id(case)
     note = f" ({DRIFT})" if DRIFT else ""
-    for key in ("success_rate", "evaluation_success_rate", "solved_rate"):
+    for key in ("converged_rate", "evaluation_success_rate", "solved_rate"):
         if f"min_{key}" in case:
             assert got[key] >= case[f"min_{key}"], f"{name}: {key} {got[key]:.2f} fell below{note}"
         if f"max_{key}" in case:

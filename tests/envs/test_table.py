@@ -40,7 +40,7 @@ def runs() -> dict[str, dict[str, Any]]:
     for learner in ("gpmds", "none"):
         out[learner] = run_task(
             "reach-obstacle-v1", "wam", 0, "perfect", CONFIG, episodes=4, learner=learner
-        )
+        ).to_dict()
     return out
 
 
@@ -60,7 +60,7 @@ def store(runs, tmp_path_factory) -> Path:
             **g,
             **changed,
             "seed": 1,
-            "episodes_to_success": 5,
+            "episodes_to_convergence": 5,
             "solved": False,
             "evaluation_success_rate": 0.5,
         },
@@ -72,7 +72,7 @@ def store(runs, tmp_path_factory) -> Path:
             **g,
             **changed,
             "seed": 2,
-            "episodes_to_success": 10,
+            "episodes_to_convergence": 10,
             "solved": True,
             "evaluation_success_rate": 1.0,
         },

@@ -23,7 +23,7 @@ def _run_doc(task: str, arm: str, seed: int, ets: int | None, *, episodes: bool 
         "seed": seed,
         "config": {"episodes": 4},
         "success": ets is not None,
-        "episodes_to_success": ets,
+        "episodes_to_convergence": ets,
         "correction_time_s": 1.5 + seed,
         "points_kept": 10 * (seed + 1),
         "metrics": {"final_distance_m": 0.001 * seed, "contacts": 0},

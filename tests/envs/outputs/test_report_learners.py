@@ -17,7 +17,7 @@ def _run(learner: str | None, arm: str, seed: int, success: bool, points: int) -
         "success": success,
         "converged": success,
         "solved": success and learner != "none",
-        "episodes_to_success": 2 if success else None,
+        "episodes_to_convergence": 2 if success else None,
         "correction_time_s": 3.0 if success else 6.0,
         "points_kept": points,
         "metrics": {},

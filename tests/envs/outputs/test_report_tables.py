@@ -16,7 +16,7 @@ def _doc(arm: str, teacher: str, seed: int, final: float) -> dict:
         "seed": seed,
         "config": {},
         "success": teacher != "none",
-        "episodes_to_success": 2 if teacher != "none" else None,
+        "episodes_to_convergence": 2 if teacher != "none" else None,
         "correction_time_s": 0.0,
         "points_kept": 7,
         "metrics": {"eval_final_distance_m_mean": final, "first_episode_success": False},

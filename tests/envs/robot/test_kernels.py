@@ -250,7 +250,7 @@ def test_clearance_query_equals_every_pair_queried(wam_ik):
 def test_pattern_distance_kernel_is_the_numpy_formula_bit_for_bit():
     """The polishing tracker's compiled nearest-pattern-point distance equals the numpy
     expression it replaced (difference, row-wise sum of squares, minimum) exactly."""
-    from envs.tasks.polish import _min_sqdist_2d
+    from envs.tasks.polish_v1 import _min_sqdist_2d
     from envs.tasks.registry import make_task
 
     points = np.asarray(make_task("polish-v2", "kuka", None, 3).pattern_2d)

@@ -114,7 +114,7 @@ def test_sigint_stops_a_sweep_keeps_finished_runs_and_the_rerun_computes_the_res
     assert not [p for p in store.iterdir() if p.suffix != ".json"], "temporary files left"
     for _, data in kept.values():
         doc = json.loads(data)
-        assert doc["run_status"] == "ok" and doc["success"] is False
+        assert doc["run_status"] == "ok" and doc["converged"] is False
     # the rerun computes only what is missing and leaves the stored files untouched
     proc = _start([*args, "--json", str(tmp_path / "suite.json")], tmp_path)
     out, err = proc.communicate(timeout=600)

@@ -18,10 +18,10 @@ import pytest
 from envs.exceptions import ConfigError
 from envs.tasks.base import FLANGE_RADIUS, Intent
 from envs.tasks.env import arm_obstacle_contact, episode_end, may_stall, slow_time
-from envs.tasks.lasa_arm import LasaTracker
+from envs.tasks.lasa_arm_v1 import LasaTracker
 from envs.tasks.paths import ReferencePath
-from envs.tasks.polish import PolishTracker
-from envs.tasks.reach_obstacle import ReachTracker
+from envs.tasks.polish_v1 import PolishTracker
+from envs.tasks.reach_obstacle_v1 import ReachTracker
 from envs.tasks.registry import make_task
 
 DT = 0.002

@@ -148,7 +148,7 @@ def test_two_sided_criterion_at_its_boundary():
 
 def test_the_original_ds_fails_and_two_taught_episodes_draw_the_shape():
     cfg = {"shape": "CShape", "n_eval_starts": 1, "min_episodes": 1}
-    none = run_task("lasa-arm-v2", "kuka", 0, "none", cfg, episodes=1)
+    none = run_task("lasa-arm-v2", "kuka", 0, "none", cfg, episodes=1).to_dict()
     assert none["points_kept"] == 0
     assert not none["converged"] and not none["solved"]
     assert none["evaluation_success_rate"] == 0.0
@@ -156,7 +156,7 @@ def test_the_original_ds_fails_and_two_taught_episodes_draw_the_shape():
     line = none["evaluation"][0]["metrics"]["symmetric_distance_rel"]
     assert line > 2 * tol
 
-    taught = run_task("lasa-arm-v2", "kuka", 0, "perfect", cfg, episodes=2)
+    taught = run_task("lasa-arm-v2", "kuka", 0, "perfect", cfg, episodes=2).to_dict()
     first = taught["episodes"][0]
     assert first["interventions"] >= 1 and first["points_added"] > 50
     assert taught["converged"] and taught["solved"]  # measured: 2 episodes, 92 points
@@ -183,10 +183,10 @@ def test_the_loop_runs_min_episodes_before_a_clean_episode_can_end_it():
     # JShape_2 (seed 4): the second episode needs no correction; with the default rule
     # of lasa-arm-v2 (min_episodes) it cannot end the loop before the third
     cfg = {"n_eval_starts": 1, "max_episodes": 3}
-    early = run_task("lasa-arm-v2", "kuka", 4, "perfect", {**cfg, "min_episodes": 1})
+    early = run_task("lasa-arm-v2", "kuka", 4, "perfect", {**cfg, "min_episodes": 1}).to_dict()
     assert [e["interventions"] for e in early["episodes"]] == [1, 0]
-    assert early["episodes_to_success"] == 2
-    late = run_task("lasa-arm-v2", "kuka", 4, "perfect", {**cfg, "min_episodes": 3})
+    assert early["episodes_to_convergence"] == 2
+    late = run_task("lasa-arm-v2", "kuka", 4, "perfect", {**cfg, "min_episodes": 3}).to_dict()
     assert [e["interventions"] for e in late["episodes"]][:2] == [1, 0]
-    assert len(late["episodes"]) == 3 and late["episodes_to_success"] == 3
+    assert len(late["episodes"]) == 3 and late["episodes_to_convergence"] == 3
     assert late["converged"] and late["config"]["min_episodes"] == 3

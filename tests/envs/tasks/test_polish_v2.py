@@ -20,7 +20,7 @@ from envs.robot.controller import WORKSPACES
 from envs.robot.tool import ContactForce, ForceReading, ToolSpec
 from envs.tasks.env import TaskEnv
 from envs.tasks.force import ForceAdmittance, admittance_velocity
-from envs.tasks.lasa_arm import PlanarPolicy
+from envs.tasks.lasa_arm_v1 import PlanarPolicy
 from envs.tasks.polish_geometry import draw_geometry
 from envs.tasks.polish_v2 import PolishV2Config, PolishV2Tracker
 from envs.tasks.registry import make_task

@@ -12,7 +12,7 @@ from envs.exceptions import ConfigError, InvalidCommandError, UnknownNameError
 from envs.robot.arms import ARMS
 from envs.tasks.config import override
 from envs.tasks.paths import ReferencePath
-from envs.tasks.polish import PolishTracker
+from envs.tasks.polish_v1 import PolishTracker
 from envs.tasks.registry import get, make_task, register
 
 NAMES = (

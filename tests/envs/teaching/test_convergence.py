@@ -73,10 +73,10 @@ def test_a_polish_pattern_faster_than_the_model_can_follow_is_refused():
     ],
 )
 def test_the_perfect_teacher_solves_the_wall_near_the_target(arm, overrides):
-    r = run_task("reach-obstacle-v1", arm, 0, "perfect", overrides)
-    assert r["converged"] and r["success"] and r["solved"]
+    r = run_task("reach-obstacle-v1", arm, 0, "perfect", overrides).to_dict()
+    assert r["converged"] and r["solved"] and "success" not in r
     assert r["evaluation_success_rate"] == 1.0
-    assert r["episodes_to_success"] <= 3
+    assert r["episodes_to_convergence"] <= 3
     # the near-target corrections added nothing and were counted, not waited for
     assert r["unabsorbed_corrections"] >= 1
     assert r["points_kept"] < 100
@@ -86,7 +86,7 @@ def test_the_perfect_teacher_solves_the_wall_near_the_target(arm, overrides):
 def test_converged_is_not_solved_when_the_evaluation_fails():
     # v1's 4 cm lengthscale on a v2 geometry: the loop converges from the training box,
     # the evaluation starts 5 cm outside it partly run into the wall
-    r = run_task("reach-obstacle-v2", "wam", 0, "perfect", {"gpmds.lengthscale": 0.04})
+    r = run_task("reach-obstacle-v2", "wam", 0, "perfect", {"gpmds.lengthscale": 0.04}).to_dict()
     assert r["converged"]
     assert r["evaluation_success_rate"] < SOLVED_EVALUATION_RATE
     assert not r["solved"]

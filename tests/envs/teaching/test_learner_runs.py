@@ -12,7 +12,7 @@ from envs.teaching.hooks import NullHook
 from envs.teaching.loop import run_task
 from lmds import GPMDS
 from lmds.exceptions import UnknownLearnerError
-from lmds.learners import AdditiveGP, DenseGPMDS, GMRLearner, OriginalDS
+from lmds.learners import AdditiveGP, DenseGPMDS, GMRLearner, NoLearning
 
 SHORT = {"max_episodes": 1, "eval_starts": [[0.5, 0.1, 0.26]]}
 KINDS = {
@@ -20,7 +20,7 @@ KINDS = {
     "gpmds-dense": DenseGPMDS,
     "additive-gp": AdditiveGP,
     "gmr": GMRLearner,
-    "none": OriginalDS,
+    "none": NoLearning,
 }
 
 
@@ -41,7 +41,9 @@ class _Policies(NullHook):
 @pytest.mark.parametrize("learner", list(KINDS))
 def test_each_learner_drives_the_run_and_is_recorded(learner):
     hook = _Policies()
-    r = run_task("reach-obstacle-v1", "wam", 0, "perfect", dict(SHORT), hook=hook, learner=learner)
+    r = run_task(
+        "reach-obstacle-v1", "wam", 0, "perfect", dict(SHORT), hook=hook, learner=learner
+    ).to_dict()
     assert r["learner"] == learner
     settings = r["learner_settings"]
     json.dumps(settings, allow_nan=False)  # JSON-able
@@ -80,11 +82,11 @@ def test_learner_settings_override_the_task_defaults_and_bad_ones_fail_first():
         dict(SHORT),
         learner="gpmds",
         learner_settings={"lengthscale": 0.05},
-    )
+    ).to_dict()
     assert r["learner_settings"]["lengthscale"] == 0.05
     assert r["config"]["gpmds"]["lengthscale"] != 0.05
     with pytest.raises(UnknownLearnerError, match="valid: gpmds"):
-        run_task("reach-obstacle-v1", "wam", 0, "perfect", dict(SHORT), learner="nope")
+        run_task("reach-obstacle-v1", "wam", 0, "perfect", dict(SHORT), learner="nope").to_dict()
     with pytest.raises(UnknownLearnerError, match="no setting"):
         run_task(
             "reach-obstacle-v1",
@@ -94,13 +96,15 @@ def test_learner_settings_override_the_task_defaults_and_bad_ones_fail_first():
             dict(SHORT),
             learner="gmr",
             learner_settings={"angle_tol": 0.1},
-        )
+        ).to_dict()
 
 
 def test_lasa_arm_learner_is_the_planar_model():
     hook = _Policies()
     overrides = {"n_protocol_starts": 0, "max_episodes": 1}
-    r = run_task("lasa-arm-v1", "kuka", 0, "none", overrides, hook=hook, learner="additive-gp")
+    r = run_task(
+        "lasa-arm-v1", "kuka", 0, "none", overrides, hook=hook, learner="additive-gp"
+    ).to_dict()
     assert r["learner"] == "additive-gp"
     assert r["learner_settings"]["lengthscale"] == r["config"]["gpmds"]["lengthscale"]
     planar = hook.policies[0]
@@ -121,6 +125,6 @@ def test_a_recording_of_a_learner_without_parameters_is_written(tmp_path):
         dict(SHORT),
         hook=RerunHook(str(path)),
         learner="gmr",
-    )
+    ).to_dict()
     assert r["learner"] == "gmr" and r["points_kept"] > 0
     assert path.stat().st_size > 10_000

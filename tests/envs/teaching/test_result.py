@@ -1,0 +1,52 @@
+"""The run result's format: RunResult.to_dict and the upgrade of version 1 documents."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+from envs.teaching.result import RESULT_VERSION, RunResult, upgrade
+
+REFERENCE = Path(__file__).resolve().parents[1] / "reference_runs.json"
+
+
+def _one() -> dict:
+    doc = json.loads(REFERENCE.read_text())
+    return next(iter(doc["runs"].values()))
+
+
+def test_to_dict_is_versioned_and_has_every_field_in_order():
+    doc = _one()
+    fields = [f.name for f in dataclasses.fields(RunResult)]
+    kept = {k: v for k, v in doc.items() if k in fields}
+    # the reference documents leave out the wall-clock and environment fields
+    kept = {"learner": "gpmds", "learner_settings": {}, "timings": {}, "versions": {}, **kept}
+    result = RunResult(**kept)
+    out = result.to_dict()
+    assert list(out) == ["result_version", *fields]
+    assert out["result_version"] == RESULT_VERSION == 2
+    assert "success" not in out and "episodes_to_success" not in out
+    assert json.loads(json.dumps(out)) == out  # JSON-able
+
+
+def test_a_version_1_document_is_read_as_version_2():
+    v2 = _one()
+    v1 = {k: v for k, v in v2.items() if k not in ("result_version", "episodes_to_convergence")}
+    v1["success"] = v2["converged"]
+    v1["episodes_to_success"] = v2["episodes_to_convergence"]
+    up = upgrade(v1)
+    assert up["result_version"] == RESULT_VERSION
+    assert up["episodes_to_convergence"] == v2["episodes_to_convergence"]
+    assert "success" not in up and "episodes_to_success" not in up
+    assert {k: up[k] for k in v2} == v2
+    assert upgrade(v2) is v2  # the current version is returned as is
+    # an old document without converged takes it from success
+    bare = {"task": "t", "arm": "wam", "success": True, "episodes_to_success": 3}
+    assert upgrade(bare) == {
+        "result_version": RESULT_VERSION,
+        "task": "t",
+        "arm": "wam",
+        "converged": True,
+        "episodes_to_convergence": 3,
+    }
