@@ -30,6 +30,16 @@ ORIGINALS = ("linear", "seds", "lpv-ds")
 #: Pairs within this distance of x* [u] are dropped before a learned kind's fit.
 ATTRACTOR_TOL = 1e-6
 
+#: The learned kinds' fit settings where they differ from the fitters' defaults. SEDS's
+#: contraction margin (``A_k + A_k^T <= -2 margin I``, normalised units) is 0.1, not the
+#: fitter's 1e-3: at 1e-3 the fit leaves regions away from the data where the field is
+#: some 200 times slower than at the demos (speed / distance to x* down to 0.005 on
+#: Saeghe and Sshape), and an arm driven by it stalls there (lasa-arm-v2, Saeghe: 2 of 6
+#: evaluation starts); at 0.1 the slowest ratio is about 0.1 on the shapes measured, for a
+#: held-out velocity error within about 20 % of the 1e-3 fit's. LPV-DS's default margin
+#: shows no such region (slowest ratio 0.05-0.27 on the same shapes).
+FIT_DEFAULTS: dict[str, dict[str, Any]] = {"seds": {"stability_margin": 0.1}, "lpv-ds": {}}
+
 
 def check_original(kind: str) -> str:
     """``kind`` if it is one of :data:`ORIGINALS`, else :class:`UnknownNameError`."""
@@ -58,7 +68,8 @@ def fit_original(
         gain: the gain of ``linear`` [1/s] (unused by the learned kinds).
         seed: seed of the learned kinds' initialisation (same seed, same model).
         **settings: further keyword arguments of the learned kind's fitter
-            (:func:`lmds.seds.fit_seds` or :func:`lmds.lpvds.fit_lpvds`).
+            (:func:`lmds.seds.fit_seds` or :func:`lmds.lpvds.fit_lpvds`); they override
+            :data:`FIT_DEFAULTS`.
 
     Returns:
         A :class:`lmds.DynamicalSystem` on R^d with attractor x*.
@@ -88,6 +99,7 @@ def fit_original(
     # them, so they are dropped here, as the learners drop them.
     keep = np.linalg.norm(X - x_star, axis=1) > ATTRACTOR_TOL
     X, Xdot = X[keep], Xdot[keep]
+    settings = {**FIT_DEFAULTS[kind], **settings}
     if kind == "seds":
         from lmds.seds import fit_seds
 
