@@ -1,9 +1,10 @@
 """Rerun recordings of task runs and of the LASA benchmark, written headless.
 
-Modules: :mod:`~envs.outputs.rerun.hook` (the task recording), ``geometry`` (scene geoms
-and body transforms), ``series`` (time series), ``field`` (the learned field),
-``blueprint`` (layouts), ``lasa`` (the LASA recording), ``recording`` (the atomic file,
-colours).
+Modules: :mod:`~envs.outputs.rerun.hook` (the task recording), ``geometry`` (scene geoms,
+body transforms, labels: one per text and per place), ``series`` (time series),
+``field`` (the learned field), ``framing`` (the 3-D views' camera from the task's
+geometry), ``blueprint`` (layouts), ``lasa`` (the LASA recording), ``recording`` (the
+atomic file, colours).
 
 :class:`RerunHook` implements :class:`envs.teaching.hooks.RunHook`: the task runner calls it and it
 writes a ``.rrd`` file that ``rerun file.rrd`` opens on a ready-made layout.
@@ -24,6 +25,8 @@ Entity paths of a task recording (all positions in the world frame, SI units)::
     world/targets/<site>                    target sites (spheres), static
     world/task/<key>                        task geometry from ``info`` (e.g. a pattern), static
     world/ee                                end-effector point, every k-th step
+    world/contact_force                     polish-v2: the contact force as an arrow, every
+                                            k-th step
     world/paths/<phase>/episode_NNNN        end-effector path of an episode, one strip per
                                             stretch, blue where LMDS drove, orange where the
                                             teacher did
@@ -46,6 +49,9 @@ Entity paths of a task recording (all positions in the world frame, SI units)::
     plots/modulation/{kappa,rotation_angle} GP-MDS kappa and |theta| [rad] at the end effector
     plots/teacher_active                    1 while the teacher drives
     plots/points_kept                       GP-MDS training points, at each learning update
+    plots/force/{normal,target,band_low,band_high}
+                                            polish-v2: normal contact force, its target and
+                                            band [N]
     episodes/<metric>                       per episode: success, points_kept, corrections,
                                             tracking_error_mean/max, teacher_fraction and every
                                             other number of the episode summary

@@ -16,9 +16,10 @@ import numpy as np
 from envs.outputs.rerun.recording import BACKGROUND, GRID_COLOR, part
 
 if TYPE_CHECKING:
+    from envs.outputs.rerun.framing import Framing
     from envs.outputs.rerun.geometry import SceneGeometry
 
-__all__ = ["EPISODE_GROUPS", "PLOT_GROUPS", "camera", "lasa_blueprint", "task_blueprint"]
+__all__ = ["EPISODE_GROUPS", "FORCE_VIEW", "PLOT_GROUPS", "lasa_blueprint", "task_blueprint"]
 
 PLOT_GROUPS = (
     ("speed [m/s]", ["plots/speed/**"]),
@@ -29,8 +30,8 @@ PLOT_GROUPS = (
     ("teacher [0/1]", ["plots/teacher_active"]),
 )
 """Tabs of the per-step time series: (title with the unit, entity filters)."""
-FORCE_GROUP = ("force [N]", ["plots/force/**"])
-"""The tab of a task that measures a contact force."""
+FORCE_VIEW = ("contact force [N]: normal force, target, band", ["plots/force/**"])
+"""The view of a task that measures a contact force (polish-v2), always in sight."""
 
 EPISODE_GROUPS = (
     ("per episode: 0-1", "fraction"),
@@ -42,52 +43,6 @@ EPISODE_GROUPS = (
     ("other", "other"),
 )
 """Tabs of the per-episode numbers: (title with the unit, ``episodes/<group>``)."""
-
-
-def camera(
-    lo: np.ndarray,
-    hi: np.ndarray,
-    normal: np.ndarray | None = None,
-    base: np.ndarray | None = None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Eye position, look target [m] and up vector framing the task region ``[lo, hi]``.
-
-    Without ``normal``: from the front-right and above (the arm, at the world origin,
-    stays behind the region in view). With ``normal`` (3,), the normal of the plane the
-    task draws in (lasa-arm-v1: ``plane_u x plane_v``): nearly face-on, from the side of
-    the plane away from the arm's ``base`` (default the world origin), tilted a little
-    sideways and from above so the arm behind the plane stays in context.
-    """
-    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
-    centre = 0.5 * (lo + hi)
-    up = np.array([0.0, 0.0, 1.0])
-    if normal is None:
-        diag = float(np.linalg.norm(hi - lo))
-        direction = np.array([1.0, -0.55, 0.85])
-        direction /= np.linalg.norm(direction)
-        return centre + 1.25 * max(diag, 0.05) * direction, centre, up
-    n = np.asarray(normal, dtype=float).reshape(3)
-    n = n / max(float(np.linalg.norm(n)), 1e-12)
-    origin = np.zeros(3) if base is None else np.asarray(base, dtype=float)
-    if float(n @ (centre - origin)) < 0.0:
-        n = -n  # look from the side away from the arm, which stays behind the plane
-    if abs(float(n @ up)) > 0.9:  # a (nearly) horizontal plane: "up" along the world x
-        up = np.array([1.0, 0.0, 0.0])
-    side = np.cross(up, n)
-    side /= np.linalg.norm(side)
-    lift = np.cross(n, side)
-    direction = n + FACE_ON_TILT[0] * side + FACE_ON_TILT[1] * lift
-    direction /= np.linalg.norm(direction)
-    # the region's extent in the plane sets the distance
-    ext = np.abs(hi - lo)
-    span = float(np.linalg.norm(ext - np.abs(n) * (ext @ np.abs(n))))
-    return centre + FACE_ON_DISTANCE * max(span, 0.05) * direction, centre, up
-
-
-FACE_ON_TILT = (0.5, 0.05)
-"""Sideways and upward tilt of a face-on camera (fractions of the plane normal)."""
-FACE_ON_DISTANCE = 1.15
-"""Eye distance of a face-on camera, in units of the region's in-plane diagonal."""
 
 
 def _full_range(timeline: str) -> Any:
@@ -110,21 +65,20 @@ def _panels(timeline: str | None) -> list[Any]:
 
 def task_blueprint(
     geometry: SceneGeometry,
-    region: tuple[np.ndarray, np.ndarray] | None = None,
+    framing: Framing | None = None,
     floor_z: float | None = None,
-    plane_normal: np.ndarray | None = None,
     force: bool = False,
 ) -> Any:
     """The default layout of a task recording.
 
-    Left: three 3-D tabs framed on ``region`` (lo (3,), hi (3,)) [m] (GP points by kappa,
-    by rotation angle, collision geometry with the locality spheres) and the colour key
-    (``run/legend``). Right: the run summary (``run/summary``, info and result as
-    markdown), the per-step time series (one unit per tab), the per-episode numbers (one
-    unit per tab) and the text log. The ground grid lies at ``floor_z`` [m] (the floor
-    under the table), not at the table top. ``plane_normal`` (3,): the task draws in a
-    plane with this normal, which the 3-D view then faces (:func:`camera`). ``force``:
-    the task measures a contact force (polish-v2): a tab for ``plots/force/**``.
+    Left: three 3-D tabs looking as ``framing`` says (:func:`envs.outputs.rerun.framing.
+    frame_task`; rerun's own camera when None) (GP points by kappa, by rotation angle,
+    collision geometry with the locality spheres) and the colour key (``run/legend``).
+    Right: the run summary (``run/summary``, info and result as markdown), for a task that
+    measures a contact force (``force``, polish-v2) the force against its target and band
+    (:data:`FORCE_VIEW`, always in sight), the per-step time series (one unit per tab),
+    the per-episode numbers (one unit per tab) and the text log. The ground grid lies at
+    ``floor_z`` [m] (the floor under the table), not at the table top.
     """
     import rerun as rr
     import rerun.blueprint as rrb
@@ -145,9 +99,13 @@ def task_blueprint(
         color=GRID_COLOR,
     )
     eye = None
-    if region is not None:
-        position, target, up = camera(*region, normal=plane_normal)
-        eye = rrb.EyeControls3D(position=position, look_target=target, eye_up=up)
+    if framing is not None:
+        eye = rrb.EyeControls3D(
+            kind=rrb.components.Eye3DKind.Orbital,
+            position=framing.eye,
+            look_target=framing.target,
+            eye_up=framing.up,
+        )
 
     def view3d(name: str, contents: list[str]) -> Any:
         return rrb.Spatial3DView(
@@ -160,30 +118,39 @@ def task_blueprint(
         )
 
     whole = _full_range("sim_time")
-    plots = [
-        rrb.TimeSeriesView(
+
+    def series(name: str, contents: list[str]) -> Any:
+        return rrb.TimeSeriesView(
             name=name,
             origin="/",
             contents=contents,
             time_ranges=whole,
             plot_legend=rrb.PlotLegend("LeftTop"),
         )
-        for name, contents in PLOT_GROUPS + ((FORCE_GROUP,) if force else ())
-    ]
+
+    plots = [series(name, contents) for name, contents in PLOT_GROUPS]
     episodes = [
-        rrb.TimeSeriesView(
-            name=name,
-            origin="/",
-            contents=[f"episodes/{group}/**"] + (["plots/points_kept"] if group == "count" else []),
-            time_ranges=whole,
-            plot_legend=rrb.PlotLegend("LeftTop"),
-        )
+        series(name, [f"episodes/{group}/**"] + (["plots/points_kept"] if group == "count" else []))
         for name, group in EPISODE_GROUPS
     ]
     log_columns = rrb.TextLogColumns(
         timeline_columns=[rrb.components.TimelineColumn("sim_time")],
         text_log_columns=[rrb.components.TextLogColumn("Body")],
     )
+    right: list[Any] = [
+        rrb.Tabs(
+            rrb.TextDocumentView(name="summary", origin="run/summary"),
+            rrb.TextDocumentView(name="run info (JSON)", origin="run/info"),
+            rrb.TextDocumentView(name="result (JSON)", origin="run/result"),
+        ),
+        rrb.Tabs(*plots),
+        rrb.Tabs(*episodes),
+        rrb.TextLogView(name="log", origin="log", columns=log_columns),
+    ]
+    shares = [3, 3, 3, 2]
+    if force:
+        right.insert(1, series(*FORCE_VIEW))
+        shares = [3, 3, 3, 2, 2]
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
@@ -203,17 +170,7 @@ def task_blueprint(
                 rrb.TextDocumentView(name="colour key", origin="run/legend"),
                 row_shares=[3, 1],
             ),
-            rrb.Vertical(
-                rrb.Tabs(
-                    rrb.TextDocumentView(name="summary", origin="run/summary"),
-                    rrb.TextDocumentView(name="run info (JSON)", origin="run/info"),
-                    rrb.TextDocumentView(name="result (JSON)", origin="run/result"),
-                ),
-                rrb.Tabs(*plots),
-                rrb.Tabs(*episodes),
-                rrb.TextLogView(name="log", origin="log", columns=log_columns),
-                row_shares=[3, 3, 3, 2],
-            ),
+            rrb.Vertical(*right, row_shares=shares),
             column_shares=[3, 2],
         ),
         *_panels("sim_time"),

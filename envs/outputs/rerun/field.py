@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from envs.outputs.rerun.geometry import near
+from envs.outputs.rerun.geometry import Labels
 from envs.outputs.rerun.recording import (
     ATTRACTOR_COLOR,
     GREY,
@@ -143,8 +143,9 @@ class FieldLogger:
         self.streamlines = streamlines
         self.max_spheres = max_spheres
         self.slice_axis = slice_axis
-        self.labelled: list[np.ndarray] = []
-        """Positions [m] of labels already in the scene: x* is labelled only elsewhere."""
+        self.labels = Labels()
+        """The scene's labels (:func:`envs.outputs.rerun.geometry.log_scene`): x* is
+        labelled only where no other label sits."""
 
     def log(
         self, rec: rr.RecordingStream, model: GPMDS, region: tuple[np.ndarray, np.ndarray]
@@ -276,7 +277,8 @@ class FieldLogger:
             )
         x_star = np.asarray(model.attractor, dtype=float)
         # one label per place: the target site at x* (if any) already names it
-        labels = None if near(x_star, self.labelled) else ["x*"]
+        text = self.labels.claim("x*", x_star, "world/field/attractor")
+        labels = None if text is None else [text]
         rec.log(
             "world/field/attractor",
             rr.Points3D([x_star], colors=[ATTRACTOR_COLOR], radii=0.008, labels=labels),

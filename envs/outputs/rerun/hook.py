@@ -19,9 +19,11 @@ import numpy as np
 from envs.exceptions import ConfigError, StateError
 from envs.outputs.rerun.blueprint import task_blueprint
 from envs.outputs.rerun.field import FieldLogger, field_skipped
-from envs.outputs.rerun.geometry import SceneGeometry, log_task_geometry
+from envs.outputs.rerun.framing import frame_task
+from envs.outputs.rerun.geometry import SceneGeometry, arm_base, log_scene
 from envs.outputs.rerun.recording import (
     LMDS_COLOR,
+    MARKDOWN,
     TEACHER_COLOR,
     AtomicRecording,
     json_text,
@@ -38,10 +40,7 @@ if TYPE_CHECKING:
     from envs.teaching.hooks import StepRecord
     from lmds.gpmds import GPMDS
 
-__all__ = ["ARM_ALPHA", "RerunHook"]
-
-ARM_ALPHA = 0.45
-"""Opacity of the arm in the recording of a task that draws in a plane (lasa-arm-v1)."""
+__all__ = ["RerunHook"]
 
 
 class RerunHook:
@@ -181,32 +180,29 @@ class RerunHook:
             raise StateError("RerunHook.run_start() called twice; use one hook per run")
         self._file = AtomicRecording(self.path, f"{task} / {arm}")
         rec = self.rec
-        normal = _plane_normal(info)
-        # a task drawing in a plane: the arm's wrist sits on the plane, so draw the arm
-        # translucent there (the view faces the plane)
-        geometry = SceneGeometry(model, data, moving_alpha=None if normal is None else ARM_ALPHA)
+        # the camera from the task's geometry; where the arm's wrist sits on what the task
+        # draws or polishes, the arm is drawn translucent (envs.outputs.rerun.framing)
+        framing = frame_task(info, arm_base(model))
+        alpha = None if framing is None else framing.arm_alpha
+        geometry = SceneGeometry(model, data, moving_alpha=alpha)
         self._geometry = geometry
         self._buf = StepBuffer(self.flush_rows, len(geometry.moving))
         self._force = ForceSensor.from_info(model, data, info)  # polish-v2's contact force
         if self._force is not None:
             self._buf.with_force()
-        region = _region(info)
         rec.send_blueprint(
-            task_blueprint(geometry, region, geometry.floor_z, normal, self._force is not None),
+            task_blueprint(geometry, framing, geometry.floor_z, self._force is not None),
             make_active=True,
             make_default=True,
         )
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        geometry.log_static(rec)
-        labelled = list(geometry.labelled)
-        log_task_geometry(rec, info, labelled)
-        self._field.labelled = labelled
+        self._field.labels = log_scene(rec, geometry, info)  # one label per text and place
         self._title = f"{task} on {arm}"
         self._info = info
         _log_documents(rec, self._title, info)
         declare_series(rec, self._force is not None)
         self._set_time(0.0)
-        legend = rr.TextDocument(legend_markdown(None), media_type=rr.MediaType.MARKDOWN)
+        legend = rr.TextDocument(legend_markdown(None, self._band()), media_type=MARKDOWN)
         rec.log("run/legend", legend)
         rec.log("log/run", rr.TextLog(f"run start: task {task}, arm {arm}"))
 
@@ -296,7 +292,7 @@ class RerunHook:
         field = self._field.log(rec, model, region)
         rec.log(
             "run/legend",
-            rr.TextDocument(legend_markdown(field), media_type=rr.MediaType.MARKDOWN),
+            rr.TextDocument(legend_markdown(field, self._band()), media_type=MARKDOWN),
         )
 
     def episode_end(self, episode: int, phase: str, summary: dict[str, Any]) -> None:
@@ -332,10 +328,13 @@ class RerunHook:
         self._flush()
         self._set_time()
         _log_documents(rec, self._title, self._info, result, self._episodes)
-        ets = result.get("episodes_to_success")
+        ets = result.get("episodes_to_convergence")
         rec.log(
             "log/run",
-            rr.TextLog(f"run end: success {result.get('success')}, episodes to success {ets}"),
+            rr.TextLog(
+                f"run end: converged {result.get('converged')}, solved {result.get('solved')}, "
+                f"episodes to convergence {ets}"
+            ),
         )
         self.close()
 
@@ -355,39 +354,16 @@ class RerunHook:
             self._set_time(t)
             self.rec.log("world/trail", rr.LineStrips3D(strips, colors=colors, radii=0.0015))
 
+    def _band(self) -> tuple[float, float, float] | None:
+        """The contact force's target and band [N] for the colour key, or None."""
+        f = self._force
+        return None if f is None else (f.target, f.low, f.high)
+
     def _flush(self) -> None:
         buf = self._buf
         if buf is None or buf.n == 0:
             return
-        flush_steps(self.rec, buf, self._geometry)
-
-
-def _region(info: dict[str, Any]) -> tuple[np.ndarray, np.ndarray] | None:
-    try:
-        arr = np.asarray(info.get("region"), dtype=float)
-    except (TypeError, ValueError):
-        return None
-    if arr.shape != (2, 3) or not np.all(np.isfinite(arr)):
-        return None
-    return np.minimum(arr[0], arr[1]), np.maximum(arr[0], arr[1])
-
-
-def _plane_normal(info: dict[str, Any]) -> np.ndarray | None:
-    """The normal (3,) of the plane a task draws in, ``plane_u x plane_v`` of its config
-    (lasa-arm-v1), or None."""
-    cfg = info.get("config")
-    if not isinstance(cfg, dict):
-        return None
-    try:
-        u = np.asarray(cfg["plane_u"], dtype=float)
-        v = np.asarray(cfg["plane_v"], dtype=float)
-    except (KeyError, TypeError, ValueError):
-        return None
-    if u.shape != (3,) or v.shape != (3,):
-        return None
-    n = np.cross(u, v)
-    norm = float(np.linalg.norm(n))
-    return n / norm if np.isfinite(norm) and norm > 1e-9 else None
+        flush_steps(self.rec, buf, self._geometry, self._force)
 
 
 def _strips(

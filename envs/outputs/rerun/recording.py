@@ -41,6 +41,8 @@ ATTRACTOR_COLOR = (255, 230, 60, 255)
 LOCALITY_COLOR = (190, 140, 255, 255)
 IDENTITY_COLOR = (80, 220, 120, 255)
 GRID_COLOR = (110, 110, 120, 110)
+MARKDOWN = "text/markdown"
+"""The media type of the recordings' text documents (``rr.MediaType.MARKDOWN``)."""
 KAPPA_CMAP = "coolwarm"
 ANGLE_CMAP = "viridis"
 _KAPPA_MIN_SPAN = 0.1

@@ -71,12 +71,18 @@ SERIES = {
 """Name, colour and width of each single ``plots/...`` series."""
 FORCE_SERIES = {
     "plots/force/normal": ("normal force [N]", (230, 60, 160), 2.0),
-    "plots/force/target": ("target [N]", (120, 120, 120), 1.0),
+    "plots/force/target": ("target [N]", (200, 200, 200), 1.5),
+    "plots/force/band_low": ("band low [N]", (120, 200, 120), 1.0),
+    "plots/force/band_high": ("band high [N]", (120, 200, 120), 1.0),
 }
-"""The contact-force series of a task that measures one (polish-v2)."""
+"""The contact-force series of a task that measures one (polish-v2): the normal force
+against its target and the accepted band (``target * (1 -+ band)``)."""
 FORCE_COLOR = (230, 60, 160, 255)
 FORCE_ARROW_SCALE = 0.004
 """Length of the ``world/contact_force`` arrow per newton [m/N] (10 N: 4 cm)."""
+FORCE_ARROW_RADIUS = 0.0025
+"""Radius of the ``world/contact_force`` arrow's shaft [m], thick enough to show through
+the translucent tool."""
 VELOCITY = {
     # commanded: light shades, thin; achieved: saturated, thick
     "commanded": ([(255, 160, 160), (160, 230, 160), (160, 195, 255)], 1.0),
@@ -101,10 +107,13 @@ def declare_series(rec: rr.RecordingStream, force: bool = False) -> None:
 
 
 def flush_steps(
-    rec: rr.RecordingStream, buf: StepBuffer | None, geometry: SceneGeometry | None
+    rec: rr.RecordingStream,
+    buf: StepBuffer | None,
+    geometry: SceneGeometry | None,
+    force: ForceSensor | None = None,
 ) -> None:
-    """Send the buffered steps as columns (body transforms, ``world/ee``, ``plots/...``)
-    and empty the buffer."""
+    """Send the buffered steps as columns (body transforms, ``world/ee``, ``plots/...``;
+    with ``force``, its band too) and empty the buffer."""
     import rerun as rr
 
     if buf is None or buf.n == 0:
@@ -150,6 +159,9 @@ def flush_steps(
     if buf.force is not None:
         scalars["plots/force/normal"] = buf.force[:n]
         scalars["plots/force/target"] = buf.force_target[:n]
+        if force is not None and force.band > 0.0:
+            scalars["plots/force/band_low"] = np.full(n, force.low)
+            scalars["plots/force/band_high"] = np.full(n, force.high)
         rec.send_columns(
             "world/contact_force",
             indexes=index,
@@ -157,6 +169,7 @@ def flush_steps(
                 origins=buf.force_at[:n],
                 vectors=buf.force_vec[:n] * FORCE_ARROW_SCALE,
                 colors=np.tile(np.array(FORCE_COLOR, np.uint8), (n, 1)),
+                radii=np.full(n, FORCE_ARROW_RADIUS, np.float32),
             ).partition(np.ones(n, dtype=np.int64)),
         )
     for path, values in scalars.items():
@@ -170,18 +183,24 @@ class ForceSensor:
     Args:
         sensor: the measurement (:class:`envs.robot.tool.ContactForce`).
         target: the target normal force [N].
+        band: the accepted relative deviation from ``target`` (0.3: +-30 %), 0 for none.
     """
 
-    def __init__(self, sensor: ContactForce, target: float) -> None:
+    def __init__(self, sensor: ContactForce, target: float, band: float = 0.0) -> None:
         self.sensor = sensor
         self.target = float(target)
+        self.band = float(band)
+        self.low = self.target * (1.0 - self.band)
+        """The band's lower end [N]."""
+        self.high = self.target * (1.0 + self.band)
+        """The band's upper end [N]."""
 
     @classmethod
     def from_info(
         cls, model: mujoco.MjModel, data: mujoco.MjData, info: dict[str, Any]
     ) -> ForceSensor | None:
         """The sensor of a task whose geometry has a ``force`` block (polish-v2:
-        ``tool_geom``, ``surface_geom``, ``target_n``), else None."""
+        ``tool_geom``, ``surface_geom``, ``target_n``, ``band``), else None."""
         from envs.robot.tool import ContactForce
 
         geometry = info.get("geometry")
@@ -189,7 +208,7 @@ class ForceSensor:
         if not isinstance(spec, dict) or not spec.get("tool_geom"):
             return None
         sensor = ContactForce(model, data, str(spec["tool_geom"]), str(spec["surface_geom"]))
-        return cls(sensor, float(spec["target_n"]))
+        return cls(sensor, float(spec["target_n"]), float(spec.get("band") or 0.0))
 
     def record(self, buf: StepBuffer, i: int, ee: np.ndarray) -> None:
         """Row ``i`` of the force columns: the force now; without contact, a zero arrow at

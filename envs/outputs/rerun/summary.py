@@ -15,6 +15,7 @@ from envs.outputs.rerun.recording import (
     TEACHER_COLOR,
     hex_color,
 )
+from envs.outputs.rerun.series import FORCE_ARROW_SCALE, FORCE_COLOR
 
 __all__ = [
     "HEADLINE",
@@ -59,14 +60,25 @@ def fmt(value: Any) -> str:
     return str(value)
 
 
-def legend_markdown(field: dict[str, Any] | None) -> str:
+def legend_markdown(
+    field: dict[str, Any] | None, force: tuple[float, float, float] | None = None
+) -> str:
     """The colour key of the 3-D views; ``field`` is what
-    :meth:`envs.outputs.rerun.field.FieldLogger.log` returned (None before the first update)."""
+    :meth:`envs.outputs.rerun.field.FieldLogger.log` returned (None before the first update);
+    ``force`` (target, band low, band high) [N] for a task that measures a contact force."""
     lines = [
         f"**Path, trail, end-effector dot:** blue `{hex_color(LMDS_COLOR)}` = LMDS drives, "
         f"orange `{hex_color(TEACHER_COLOR)}` = the teacher drives. The trail is the current "
         "episode so far; each episode's path stays after it ends.",
     ]
+    if force is not None:
+        target, low, high = force
+        lines.append(
+            f"**Contact force:** magenta `{hex_color(FORCE_COLOR)}` arrow at the tool's contact "
+            f"(the surface's push, {1000 * FORCE_ARROW_SCALE:.0f} mm per N). Plot: normal force "
+            f"(magenta) against the target {target:.3g} N (light grey) and the accepted band "
+            f"{low:.3g} to {high:.3g} N (green)."
+        )
     if field is None:
         lines.append("**Field:** drawn after the first learning update.")
         return "\n\n".join(lines)
@@ -108,9 +120,9 @@ def _table(rows: Sequence[tuple[str, Any]]) -> list[str]:
 
 
 HEADLINE = (
-    ("success", "success"),
     ("converged", "converged"),
-    ("episodes_to_success", "episodes to success"),
+    ("solved", "solved"),
+    ("episodes_to_convergence", "episodes to convergence"),
     ("evaluation_success_rate", "evaluation success"),
     ("correction_time_s", "teacher time [s]"),
     ("points_kept", "points"),

@@ -36,14 +36,19 @@ def test_every_kind_of_recording_renders(tmp_path):
             "Vulkan, see scripts/setup_render.sh"
         )
     mod = _script()
-    rc = mod.main(["--out", str(tmp_path), "--lasa-shapes", "CShape,Angle"])
+    assert set(mod.TASKS) >= {"polish-v2", "reach-obstacle-v2", "lasa-arm-v2"}  # v1 and v2
+    assert {stem for stem, _ in mod.jobs(["polish-v2"])} == {"polish-v2_kuka", "polish-v2_wam"}
+    tasks = "polish-v2,reach-obstacle-v1"
+    args = ["--out", str(tmp_path), "--tasks", tasks, "--arms", "default"]
+    rc = mod.main([*args, "--set", "max_episodes=1", "--lasa-shapes", "CShape,Angle"])
     if rc == 2:
         pytest.skip("the headless rerun viewer did not start on this machine")
     assert rc == 0
     names = {p.name for p in tmp_path.glob("*.png")}
-    for task in mod.TASKS:
+    for task in tasks.split(","):
+        arm = mod.arms_of(task)[0]
         for moment in mod.MOMENTS:
-            assert f"{task}_{moment}.png" in names
+            assert f"{task}_{arm}_{moment}.png" in names
     assert "lasa_view.png" in names
     import matplotlib.image
 

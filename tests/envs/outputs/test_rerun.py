@@ -359,7 +359,7 @@ def test_run_recording_texts_are_short_rounded_and_complete(recorded_run):
     assert "## Episodes" in summary[-1]
     # the key figures come first, in one table right under the title
     head = summary[-1].split("\n")[2:5]
-    assert head[0].startswith("| success | ") and "points" in head[0], head
+    assert head[0].startswith("| converged | ") and "points" in head[0], head
     assert head[2].startswith(("| yes |", "| no |")), head
     logs = _text(path, "/log/run") + _text(path, "/log/teacher")
     assert all(len(line) < 160 for line in logs), max(logs, key=len)
@@ -422,17 +422,17 @@ def test_summary_puts_the_key_figures_first():
     from envs.outputs.rerun.summary import headline_table, summary_markdown
 
     result = {
-        "success": True,
-        "episodes_to_success": 2,
+        "converged": True,
+        "episodes_to_convergence": 2,
         "evaluation_success_rate": 0.75,
         "correction_time_s": 6.556,
         "points_kept": 20,
-        "metrics": {"converged": False, "train_episodes": 3},
+        "metrics": {"solved": False, "train_episodes": 3},
     }
     head = headline_table(result)
     assert len(head) == 3
     assert head[0] == (
-        "| success | converged | episodes to success | evaluation success | teacher time [s] "
+        "| converged | solved | episodes to convergence | evaluation success | teacher time [s] "
         "| points |"
     )
     assert head[2] == "| yes | no | 2 | 0.75 | 6.556 | 20 |"
@@ -443,7 +443,7 @@ def test_summary_puts_the_key_figures_first():
 
 
 def test_camera_faces_a_drawing_plane():
-    from envs.outputs.rerun.blueprint import camera
+    from envs.outputs.rerun.framing import camera
 
     lo, hi = np.array([0.55, -0.144, 0.16]), np.array([0.61, 0.144, 0.44])  # lasa-arm-v1
     centre = 0.5 * (lo + hi)

@@ -31,7 +31,9 @@ def test_polish_v2_recording_has_the_force_series_and_arrows(tmp_path):
     try:
         path = tmp_path / "polish.rrd"
         cfg = {"max_episodes": 1, "time_limit": 3.0, "n_eval_starts": 1}
-        result = run_task("polish-v2", "kuka", 0, "none", cfg, hook=RerunHook(path, every=5))
+        result = run_task(
+            "polish-v2", "kuka", 0, "none", cfg, hook=RerunHook(path, every=5)
+        ).to_dict()
     finally:
         rr.set_strict_mode(previous)
     batches: dict[str, list] = {}
