@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 from dm_env import specs
 
-from envs.exceptions import EnvsError, InvalidCommandError
+from envs.exceptions import ConfigError, EnvsError, InvalidCommandError
 from envs.robot.controller import CartesianVelocityController, ControllerConfig
 from envs.robot.obstacle_limit import ClearanceQuery
 from envs.robot.scene import build_scene, compile_scene
@@ -340,6 +340,32 @@ class TaskEnv(dm_env.Environment):
     def done(self) -> bool:
         """Whether the current episode has ended."""
         return self._done
+
+    def move_target(self, target: np.ndarray) -> np.ndarray:
+        """Move the current episode's target to ``target`` (3,) [m] (a target jump).
+
+        The episode's tracker judges success against the new target from the next step
+        on; the teacher's intent, the original DS and the scene are not changed (the
+        perturbation moves the policy's original itself: :mod:`envs.perturb`). The next
+        :meth:`reset` builds a tracker with the task's own target again.
+
+        Returns:
+            The target before the move, (3,) [m].
+
+        Raises:
+            ConfigError: the task's tracker has no target point (only the reach tasks'
+                trackers have one).
+            InvalidCommandError: ``target`` is not 3 finite numbers.
+        """
+        tracker = self.tracker
+        old = getattr(tracker, "target", None)
+        if not (isinstance(old, np.ndarray) and old.shape == (3,)):
+            raise ConfigError(f"task {self.task.name} has no target point to move")
+        new = np.array(target, dtype=float)
+        if new.shape != (3,) or not np.isfinite(new).all():
+            raise InvalidCommandError(f"a target must be 3 finite numbers, got {target!r}")
+        tracker.target = new  # type: ignore[attr-defined]
+        return old.copy()
 
     # ------------------------------------------------------------------ internals
     def _may_stall(self, t: float) -> bool:

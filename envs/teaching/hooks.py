@@ -3,14 +3,21 @@
 The task runner calls a :class:`RunHook`'s methods in this order::
 
     run_start
-    for each episode (teacher-corrected training episodes, then evaluation episodes):
+    for each episode (teacher-corrected training episodes, then evaluation episodes,
+                      then with a perturbation profile the perturbed evaluation
+                      episodes, phase "perturbed", one set per scale):
         episode_start
+        perturbation    (perturbed episodes: before each control step a force acts,
+                         and once with zeros at the step it is cleared)
+        target_moved    (perturbed episodes: when the target jumps)
         step            (every control step; a hook decides itself what to keep)
         learning_update (after each GP-MDS update; online learning may call it mid-episode)
         episode_end
     run_end
 
-All arrays are in the world frame, SI units (m, m/s, rad, s).
+All arrays are in the world frame, SI units (m, m/s, rad, s, N). The loop calls
+``perturbation`` and ``target_moved`` only when the hook has them (a hook written before
+they existed keeps working).
 """
 
 from __future__ import annotations
@@ -120,6 +127,17 @@ class RunHook(Protocol):
         """After GP-MDS has taken corrections; ``region`` is the task box (lo (3,), hi (3,))
         [m] in which the field is worth drawing."""
 
+    def perturbation(self, episode: int, time: float, force: np.ndarray) -> None:
+        """Before each control step of a perturbed episode in which an external force
+        acts: episode time [s] at the step's start and the force (3,) [N] on the end
+        effector's body (a lift: on the body touching the surface); once with zeros at the
+        first step without it. A recording draws it as an arrow at the end effector for
+        as long as it is non-zero."""
+
+    def target_moved(self, episode: int, time: float, target: np.ndarray) -> None:
+        """When the target of a perturbed episode jumps: episode time [s] and the new
+        target (3,) [m] (the original DS's attractor and the success target)."""
+
     def episode_end(self, episode: int, phase: str, summary: dict[str, Any]) -> None:
         """At the end of each episode with its JSON-able summary (success, corrections, ...)."""
 
@@ -140,6 +158,12 @@ class NullHook:
         pass
 
     def learning_update(self, *args: Any, **kwargs: Any) -> None:
+        pass
+
+    def perturbation(self, *args: Any, **kwargs: Any) -> None:
+        pass
+
+    def target_moved(self, *args: Any, **kwargs: Any) -> None:
         pass
 
     def episode_end(self, *args: Any, **kwargs: Any) -> None:
