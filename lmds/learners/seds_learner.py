@@ -62,7 +62,11 @@ class SEDSLearner(OnOriginal):
         max_iter: maximum L-BFGS-B iterations per fit (>= 1).
         tol: L-BFGS-B's relative reduction tolerance (> 0).
         reg_covar: added to the covariances' diagonals, in the fit's normalised units.
-        stability_margin: ``A_k + A_k^T <= -2 stability_margin I`` in normalised units.
+        stability_margin: ``A_k + A_k^T <= -2 stability_margin I`` in normalised units;
+            0.1 (the fitter's default is 1e-3): at 1e-3 the fit leaves slow regions off the
+            data (|xdot| below 1e-3 u/s far from x*), where LASA rollouts stop short
+            (Multi_Models_3: 2 of 36 OOD starts) and an arm stalls; the same margin as a
+            SEDS original (:data:`lmds.originals.FIT_DEFAULTS`).
 
     Raises:
         InvalidInputError: a setting is out of range.
@@ -78,7 +82,7 @@ class SEDSLearner(OnOriginal):
         max_iter: int = 500,
         tol: float = 1e-9,
         reg_covar: float = 1e-4,
-        stability_margin: float = 1e-3,
+        stability_margin: float = 0.1,
     ) -> None:
         self._set_original(original)
         if objective not in OBJECTIVES:

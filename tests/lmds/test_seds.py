@@ -247,7 +247,9 @@ def test_learner_returns_f_before_enough_data_then_refits_on_every_demonstration
     assert learner.add_demonstration(X[20:], V[20:]) == 20
     assert learner.n_points == 39
     assert not np.allclose(learner.velocity_batch(P), first)  # re-fitted on all 39 pairs
-    refit, _ = fit_seds(X[1:], V[1:], f.attractor, n_components=2, max_iter=40)
+    refit, _ = fit_seds(
+        X[1:], V[1:], f.attractor, n_components=2, max_iter=40, stability_margin=0.1
+    )
     np.testing.assert_array_equal(learner.velocity_batch(P), refit.velocity_batch(P))
     h = learner.parameters(P[0])
     assert isinstance(h, SEDSParameters) and h.responsibilities.sum() == pytest.approx(1.0)
