@@ -16,21 +16,30 @@
    can stop it (``lasa-arm-v2``: 10, each training demo shown twice); the others can
    stop from the first.
 3. Evaluation without the teacher from the task's deterministic held-out starts.
+4. With a perturbation profile (``perturb``, :mod:`envs.perturb`): the evaluation again,
+   once per scale, each episode with the profile's perturbations (phase
+   ``"perturbed"``), after the clean one; the result's ``perturbed`` holds the curve.
 
 One ``np.random.Generator`` per run (from the seed, owned by the environment) draws the
-training starts and the noisy teacher's noise; the same seed gives the same result apart
-from the ``timings`` block.
+training starts and the noisy teacher's noise; the perturbations come from a generator
+of their own (``[seed, PERTURB_STREAM]``, :mod:`envs.perturb.schedule`), so a profile
+changes nothing of the clean run. The same seed gives the same result apart from the
+``timings`` block.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
+from envs.perturb.apply import EpisodePerturbation
+from envs.perturb.evaluate import perturbed_evaluation
+from envs.perturb.original import MovableOriginal, movable_learner
+from envs.perturb.schedule import PerturbationPlan, plan_perturbation
 from envs.tasks.config import config_to_dict
 from envs.tasks.env import TaskEnv
 from envs.tasks.registry import make_task
@@ -71,8 +80,8 @@ class _Run:
         self.query_s = 0.0
         self.queries = 0
         self.modulation = modulation(policy) if self.log_steps else None
-        self.wall = {"train": 0.0, "eval": 0.0}
-        self.sim = {"train": 0.0, "eval": 0.0}
+        self.wall = {"train": 0.0, "eval": 0.0, "perturbed": 0.0}
+        self.sim = {"train": 0.0, "eval": 0.0, "perturbed": 0.0}
         self.transit_s = 0.0
         self.region = env.task.region()
         self.unabsorbed = 0  # corrections of the current episode that added no point
@@ -88,9 +97,15 @@ class _Run:
             self.hook.learning_update(episode, self.policy, self.region)
         return kept
 
-    def episode(self, index: int, phase: str, start: np.ndarray) -> dict[str, Any]:
-        env, policy, hook = self.env, self.policy, self.hook
-        vmax = float(env.task.config.max_speed)
+    def episode(
+        self,
+        index: int,
+        phase: str,
+        start: np.ndarray,
+        perturb: Callable[[TaskEnv], EpisodePerturbation] | None = None,
+    ) -> dict[str, Any]:
+        """Run one episode; ``perturb`` builds its perturbations after the reset."""
+        env, hook = self.env, self.hook
         train = phase == "train"
         env.teacher = self.teacher if train and self.teacher.enabled else None
         t0 = time.perf_counter()
@@ -98,6 +113,28 @@ class _Run:
         t1 = time.perf_counter()
         self.transit_s += t1 - t0
         hook.episode_start(index, phase, env.data)
+        pert = None if perturb is None else perturb(env)
+        try:
+            summary = self._steps(index, phase, start, ts, pert, t1)
+        except BaseException:
+            if pert is not None:
+                pert.abort()
+            raise
+        hook.episode_end(index, phase, summary)
+        return summary
+
+    def _steps(
+        self,
+        index: int,
+        phase: str,
+        start: np.ndarray,
+        ts: Any,
+        pert: EpisodePerturbation | None,
+        t1: float,
+    ) -> dict[str, Any]:
+        env, policy, hook = self.env, self.policy, self.hook
+        vmax = float(env.task.config.max_speed)
+        train = phase == "train"
         self.unabsorbed = 0
         kept = 0
         contact = False
@@ -106,14 +143,18 @@ class _Run:
         err_max = 0.0
         while not ts.last():
             raise_pending_interrupt()  # a Ctrl-C whose exception a finalizer swallowed
+            if pert is not None:
+                pert.before_step(steps)
             x = ts.observation["ee_position"]
             q0 = time.perf_counter()
             v = _capped(policy.velocity(x), vmax)
             self.query_s += time.perf_counter() - q0
             self.queries += 1
             ts = env.step(v)
-            steps += 1
             info = env.info
+            if pert is not None:
+                pert.after_step(steps, ts.observation["ee_position"], info)
+            steps += 1
             contact = contact or info.contact
             err_sum += info.tracking_error
             err_max = max(err_max, info.tracking_error)
@@ -170,7 +211,8 @@ class _Run:
             "tracking_error_max": err_max,
             "metrics": _clean(tracker.metrics()),
         }
-        hook.episode_end(index, phase, summary)
+        if pert is not None:
+            summary.update(pert.finish(bool(tracker.success)))
         return summary
 
 
@@ -227,6 +269,9 @@ def run_task(
     progress: Progress | None = None,
     learner: str = "gpmds",
     learner_settings: dict[str, Any] | None = None,
+    perturb: str | None = None,
+    perturb_scales: Sequence[float] | str | None = None,
+    perturb_settings: dict[str, Any] | None = None,
 ) -> RunResult:
     """Run the incremental loop on one task and return its result.
 
@@ -245,6 +290,13 @@ def run_task(
             For ``lasa-arm-v1`` it is the planar model's learner (normalised units,
             learned from the shape's demos first).
         learner_settings: the learner's settings (override the defaults).
+        perturb: a perturbation profile (``push``, ``target-jump``, ``lift``, or a
+            versioned name, :mod:`envs.perturb`): after the clean evaluation, the
+            evaluation runs again once per scale with the profile's perturbations; None:
+            the clean evaluation only.
+        perturb_scales: the robustness curve's scales (each multiplies the force or the
+            jump distance), a sequence or text like ``"0.5,1,2,4"``; None: ``(1,)``.
+        perturb_settings: overrides of the profile's ranges (field -> [low, high]).
 
     Returns:
         A :class:`envs.teaching.result.RunResult` (``to_dict()``: the JSON document):
@@ -254,11 +306,14 @@ def run_task(
         (converged and at least :data:`SOLVED_EVALUATION_RATE` of the held-out evaluation
         succeeded), episodes_to_convergence, unabsorbed_corrections (training corrections
         that added no point), correction_time_s, points_kept, metrics,
-        evaluation_success_rate, episodes, evaluation, timings, versions.
+        evaluation_success_rate, episodes, evaluation, perturbation and perturbed (the
+        robustness curve, :func:`envs.perturb.curve.curve_point` per scale), timings,
+        versions.
 
     Raises:
-        UnknownNameError, ConfigError: bad task, arm, teacher or config, before anything
-            runs.
+        UnknownNameError, ConfigError: bad task, arm, teacher, config or perturbation
+            (unknown profile, one that does not apply to the task, a bad range or
+            scale), before anything runs.
         UnknownLearnerError, LearnerLoadError: unknown learner or setting, or a
             third-party learner that cannot be built (also before anything runs).
     """
@@ -272,9 +327,16 @@ def run_task(
 
             config = dataclasses.replace(config, max_episodes=episodes)
     task = make_task(name, arm, config, seed)
+    plan = None
+    if perturb is not None:
+        plan = plan_perturbation(perturb, perturb_settings, perturb_scales, task, seed)
     env = TaskEnv(task, seed=seed)
     teach = ScriptedTeacher(teacher, task.config, env.rng, env.controller.config.control_dt)
-    policy, resolved = task.make_learner(learner, learner_settings)
+    original = None
+    if plan is not None and plan.profile.kind == "jump":
+        policy, resolved, original = movable_learner(task, learner, learner_settings)
+    else:
+        policy, resolved = task.make_learner(learner, learner_settings)
     hook = NullHook() if hook is None else hook
     say = progress or (lambda _line: None)
     cfg = config_to_dict(task.config)
@@ -286,10 +348,12 @@ def run_task(
         "region": [a.tolist() for a in task.region()],
         "learner": learner,
         "learner_settings": resolved,
+        "perturbation": None if plan is None else plan.describe(),
     }
     hook.run_start(task.name, task.arm, env.model, env.data, info)
     try:
-        return _run_loop(task, env, policy, teach, hook, teacher, seed, cfg, say, t_start, info)
+        run = _Run(env, policy, teach, hook)
+        return _run_loop(task, run, teacher, seed, cfg, say, t_start, info, plan, original)
     except BaseException:
         abort = getattr(hook, "abort", None)  # e.g. RerunHook: leave no partial recording
         if abort is not None:
@@ -299,18 +363,17 @@ def run_task(
 
 def _run_loop(
     task: Any,
-    env: Any,
-    policy: Any,
-    teach: Any,
-    hook: Any,
+    run: _Run,
     teacher: str,
     seed: int,
     cfg: dict[str, Any],
     say: Any,
     t_start: float,
     info: dict[str, Any],
+    plan: PerturbationPlan | None,
+    original: MovableOriginal | None,
 ) -> RunResult:
-    run = _Run(env, policy, teach, hook)
+    env, policy, hook = run.env, run.policy, run.hook
     if policy.n_points:  # a policy learned before any episode (lasa-arm): show its field
         hook.learning_update(0, policy, run.region)
     setup_s = time.perf_counter() - t_start
@@ -340,6 +403,12 @@ def _run_loop(
         evaluation.append(s)
     eval_rate = float(np.mean([e["success"] for e in evaluation]))
     say(f"  eval: {sum(e['success'] for e in evaluation)}/{len(evaluation)} held-out starts")
+    perturbed: list[dict[str, Any]] = []
+    if plan is not None:
+        first = n_train + len(evaluation)
+        perturbed = perturbed_evaluation(
+            plan, run.env, run.hook, run.episode, starts, evaluation, first, original, say
+        )
 
     metrics: dict[str, Any] = {}
     keys = evaluation[0]["metrics"].keys() if evaluation else []
@@ -370,6 +439,9 @@ def _run_loop(
         "real_time_factor_train": run.sim["train"] / max(run.wall["train"], 1e-9),
         "real_time_factor_eval": run.sim["eval"] / max(run.wall["eval"], 1e-9),
     }
+    if plan is not None:
+        timings["perturbed_wall_s"] = run.wall["perturbed"]
+        timings["perturbed_sim_s"] = run.sim["perturbed"]
     converged = to_convergence is not None
     result = RunResult(
         task=task.name,
@@ -390,6 +462,8 @@ def _run_loop(
         evaluation_success_rate=eval_rate,
         episodes=episodes_out,
         evaluation=evaluation,
+        perturbation=None if plan is None else plan.describe(),
+        perturbed=perturbed,
         timings=timings,
         versions=versions(),
     )

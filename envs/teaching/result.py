@@ -11,10 +11,17 @@ A run is teacher-corrected training episodes until the loop converges (or
   :data:`envs.teaching.loop.SOLVED_EVALUATION_RATE` of its held-out evaluation episodes
   succeeded.
 
+With a perturbation profile (``run_task(perturb=...)``, docs/perturbations.md) the
+held-out evaluation runs once more per scale with the profile's perturbations, after the
+clean one: ``perturbation`` says what (profile, settings, scales), ``perturbed`` holds one
+curve point per scale (:func:`envs.perturb.curve.curve_point`). Without a profile they
+are None and ``[]``, and every other field is what it would be anyway.
+
 The JSON document (:meth:`RunResult.to_dict`) carries ``result_version``
-(:data:`RESULT_VERSION`). Version 1 documents (no ``result_version``) had a run-level
-``success`` equal to ``converged`` and ``episodes_to_success`` for
-``episodes_to_convergence``; :func:`upgrade` reads them as version 2.
+(:data:`RESULT_VERSION`). :func:`upgrade` reads older documents as the current version:
+version 1 (no ``result_version``) had a run-level ``success`` equal to ``converged`` and
+``episodes_to_success`` for ``episodes_to_convergence``; version 2 had no
+``perturbation`` and ``perturbed`` (a clean evaluation only).
 """
 
 from __future__ import annotations
@@ -25,7 +32,7 @@ from typing import Any
 
 __all__ = ["RESULT_VERSION", "RunResult", "upgrade"]
 
-RESULT_VERSION = 2
+RESULT_VERSION = 3
 """The version of the run result's JSON format this code writes."""
 
 
@@ -49,6 +56,11 @@ class RunResult:
         evaluation_success_rate: fraction of held-out evaluation episodes that succeeded.
         episodes: one summary per training episode.
         evaluation: one summary per evaluation episode.
+        perturbation: the perturbed evaluation's profile, settings, scales and recovery
+            tolerance (:meth:`envs.perturb.schedule.PerturbationPlan.describe`), or None.
+        perturbed: one robustness-curve point per scale (scale, impulse_Ns or jump_m,
+            success_rate, recovery, deviation, causes, and its episodes); ``[]``
+            without a profile.
         timings: wall-clock and simulated times, real-time factors.
         versions: the installed versions of the project and its dependencies.
     """
@@ -71,6 +83,8 @@ class RunResult:
     evaluation_success_rate: float
     episodes: list[dict[str, Any]]
     evaluation: list[dict[str, Any]]
+    perturbation: dict[str, Any] | None
+    perturbed: list[dict[str, Any]]
     timings: dict[str, Any]
     versions: dict[str, Any]
 
@@ -86,16 +100,26 @@ def upgrade(doc: dict[str, Any]) -> dict[str, Any]:
 
     Version 1 (no ``result_version``): the run-level ``success`` (always equal to
     ``converged``) is dropped and ``episodes_to_success`` becomes
-    ``episodes_to_convergence``. A document of the current version is returned as is.
+    ``episodes_to_convergence``. Versions 1 and 2: ``perturbation`` None and
+    ``perturbed`` ``[]`` (they evaluated clean only), after ``evaluation``. A document
+    of the current version is returned as is.
     """
-    if doc.get("result_version", 1) >= RESULT_VERSION:
+    version = doc.get("result_version", 1)
+    if version >= RESULT_VERSION:
         return doc
-    out = {"result_version": RESULT_VERSION}
+    out: dict[str, Any] = {"result_version": RESULT_VERSION}
     for key, value in doc.items():
-        if key == "success":
+        if key == "result_version":
+            continue
+        if key == "success" and version < 2:
             out.setdefault("converged", bool(value))
-        elif key == "episodes_to_success":
+        elif key == "episodes_to_success" and version < 2:
             out["episodes_to_convergence"] = value
         else:
             out[key] = value
+        if key == "evaluation":
+            out.setdefault("perturbation", None)
+            out.setdefault("perturbed", [])
+    out.setdefault("perturbation", None)
+    out.setdefault("perturbed", [])
     return out

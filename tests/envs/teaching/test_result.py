@@ -1,4 +1,4 @@
-"""The run result's format: RunResult.to_dict and the upgrade of version 1 documents."""
+"""The run result's format: RunResult.to_dict and the upgrade of version 1 and 2 documents."""
 
 from __future__ import annotations
 
@@ -25,22 +25,24 @@ def test_to_dict_is_versioned_and_has_every_field_in_order():
     result = RunResult(**kept)
     out = result.to_dict()
     assert list(out) == ["result_version", *fields]
-    assert out["result_version"] == RESULT_VERSION == 2
+    assert out["result_version"] == RESULT_VERSION == 3
+    assert out["perturbation"] is None and out["perturbed"] == []  # a clean run
     assert "success" not in out and "episodes_to_success" not in out
     assert json.loads(json.dumps(out)) == out  # JSON-able
 
 
-def test_a_version_1_document_is_read_as_version_2():
-    v2 = _one()
-    v1 = {k: v for k, v in v2.items() if k not in ("result_version", "episodes_to_convergence")}
-    v1["success"] = v2["converged"]
-    v1["episodes_to_success"] = v2["episodes_to_convergence"]
+def test_a_version_1_document_is_read_as_the_current_version():
+    v3 = _one()
+    drop = ("result_version", "episodes_to_convergence", "perturbation", "perturbed")
+    v1 = {k: v for k, v in v3.items() if k not in drop}
+    v1["success"] = v3["converged"]
+    v1["episodes_to_success"] = v3["episodes_to_convergence"]
     up = upgrade(v1)
     assert up["result_version"] == RESULT_VERSION
-    assert up["episodes_to_convergence"] == v2["episodes_to_convergence"]
+    assert up["episodes_to_convergence"] == v3["episodes_to_convergence"]
     assert "success" not in up and "episodes_to_success" not in up
-    assert {k: up[k] for k in v2} == v2
-    assert upgrade(v2) is v2  # the current version is returned as is
+    assert {k: up[k] for k in v3} == v3
+    assert upgrade(v3) is v3  # the current version is returned as is
     # an old document without converged takes it from success
     bare = {"task": "t", "arm": "wam", "success": True, "episodes_to_success": 3}
     assert upgrade(bare) == {
@@ -49,4 +51,14 @@ def test_a_version_1_document_is_read_as_version_2():
         "arm": "wam",
         "converged": True,
         "episodes_to_convergence": 3,
+        "perturbation": None,
+        "perturbed": [],
     }
+
+
+def test_a_version_2_document_is_read_as_a_clean_evaluation_only():
+    v3 = _one()
+    v2 = {k: v for k, v in v3.items() if k not in ("perturbation", "perturbed")}
+    v2["result_version"] = 2
+    up = upgrade(v2)
+    assert up == v3 and list(up) == list(v3)  # the two fields after evaluation, as written
