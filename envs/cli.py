@@ -31,6 +31,7 @@ from typing import Any
 from envs.commands.common import (
     TASK_EPILOG,
     add_learner_options,
+    add_perturb_options,
     check_job,
     check_output_paths,
     collect_overrides,
@@ -39,8 +40,9 @@ from envs.commands.common import (
     make_hook,
     non_negative_int,
     parse_sets,
+    perturbation_of,
     positive_int,
-    summary_line,
+    summary_lines,
     write_outputs,
 )
 from envs.commands.compare import add_compare
@@ -260,6 +262,9 @@ def _cmd_list(args: argparse.Namespace) -> int:
     print("learners (--learner NAME, --learner-set KEY=VALUE):")
     for line in format_catalogue().splitlines():
         print(f"  {line}")
+    from envs.perturb.registry import catalogue
+
+    print(catalogue())
     return 0
 
 
@@ -272,10 +277,10 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
         description=(
             "Run the incremental loop on one task: training episodes in which the scripted "
             "teacher corrects the policy and the learner (--learner, default GP-MDS) learns the "
-            "corrections, until an episode "
-            "succeeds without intervention (or --episodes), then an evaluation without the "
-            "teacher from the task's held-out starts. Prints progress and a summary; "
-            "--json writes the full result."
+            "corrections, until an episode succeeds without intervention (or --episodes), then "
+            "an evaluation without the teacher from the task's held-out starts (with --perturb, "
+            "again per --perturb-scale under the profile's perturbations: a robustness curve). "
+            "Prints progress and a summary; --json writes the full result."
         ),
         epilog=TASK_EPILOG,
     )
@@ -309,6 +314,7 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--config", metavar="FILE.json", help="overrides from a JSON file")
     p.add_argument("--json", metavar="PATH", help="write the result as JSON (atomically)")
     add_learner_options(p)
+    add_perturb_options(p)
     p.add_argument("--rerun", metavar="PATH.rrd", help="write a rerun recording of the run")
     p.add_argument(
         "--rerun-slice",
@@ -329,6 +335,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     task = check_job(args.task, args.arm, args.teacher, overrides)
     chosen, learner_settings = learners_of(args)
     learner = chosen[0] if chosen else "gpmds"
+    perturb = perturbation_of(args, task, args.seed)  # checked against the task too
     check_output_paths([("--json", args.json), ("--rerun", args.rerun)])
     hook = make_hook(args.rerun, slice_axis=args.rerun_slice)
     eprint(
@@ -345,10 +352,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         progress=eprint,
         learner=learner,
         learner_settings=learner_settings,
+        **perturb,
     ).to_dict()
-    print(summary_line(result))
-    for key, value in result["metrics"].items():
-        print(f"  {key}: {value:.4g}" if isinstance(value, float) else f"  {key}: {value}")
+    print(summary_lines(result))
     write_outputs(args.json, result, args.rerun)
     return 0
 

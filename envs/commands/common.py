@@ -12,6 +12,7 @@ from typing import Any
 __all__ = [
     "TASK_EPILOG",
     "add_learner_options",
+    "add_perturb_options",
     "check_job",
     "check_learner",
     "check_output_paths",
@@ -21,8 +22,10 @@ __all__ = [
     "make_hook",
     "non_negative_int",
     "parse_sets",
+    "perturbation_of",
     "positive_int",
     "summary_line",
+    "summary_lines",
     "write_outputs",
 ]
 
@@ -212,6 +215,61 @@ def learners_of(args: argparse.Namespace) -> tuple[list[str], dict[str, Any]]:
     return names, settings
 
 
+def add_perturb_options(p: argparse.ArgumentParser) -> None:
+    """``--perturb PROFILE``, ``--perturb-scale A,B,...`` and ``--perturb-set KEY=VALUE``."""
+    p.add_argument(
+        "--perturb",
+        metavar="PROFILE",
+        help="after the clean evaluation, evaluate again under this perturbation profile "
+        "(push, target-jump, lift, or a versioned name; `lmds-bench list` prints them with "
+        "their ranges and tasks; docs/perturbations.md)",
+    )
+    p.add_argument(
+        "--perturb-scale",
+        metavar="A,B,...",
+        help="the robustness curve: one perturbed evaluation per scale, each multiplying "
+        "the force or the jump distance (numbers > 0; default 1)",
+    )
+    p.add_argument(
+        "--perturb-set",
+        metavar="KEY=[LOW,HIGH]",
+        action="append",
+        default=[],
+        help="replace one of the profile's ranges (repeatable), e.g. magnitude_n=[100,200]",
+    )
+
+
+def perturbation_of(args: argparse.Namespace, task: Any = None, seed: int = 0) -> dict[str, Any]:
+    """The ``perturb``, ``perturb_scales`` and ``perturb_settings`` keywords of
+    ``run_task`` from :func:`add_perturb_options`'s options, checked: the profile, its
+    settings and the scales; with ``task`` (and the run's ``seed``) also that the profile
+    applies to it and its draws are feasible (:func:`envs.perturb.plan_perturbation`).
+
+    Returns:
+        ``{}`` without ``--perturb``.
+
+    Raises:
+        UnknownNameError: unknown profile.
+        ConfigError: a bad setting or scale, a profile the task does not take, or
+            ``--perturb-scale`` / ``--perturb-set`` without ``--perturb``.
+    """
+    from envs.exceptions import ConfigError
+    from envs.perturb import make_profile, parse_scales, plan_perturbation
+
+    name = getattr(args, "perturb", None)
+    scale_text = getattr(args, "perturb_scale", None)
+    settings = parse_sets(getattr(args, "perturb_set", []) or [], "--perturb-set")
+    if name is None:
+        if scale_text is not None or settings:
+            raise ConfigError("--perturb-scale and --perturb-set need --perturb PROFILE")
+        return {}
+    profile = make_profile(name, settings)
+    scales = parse_scales(scale_text)
+    if task is not None:
+        plan_perturbation(profile.name, settings, scales, task, seed)
+    return {"perturb": profile.name, "perturb_scales": scales, "perturb_settings": settings}
+
+
 def make_hook(path: str | None, slice_axis: str = "auto") -> Any:
     """A RerunHook writing ``path`` (None without a path); ``slice_axis`` is ``auto``,
     ``x``, ``y`` or ``z`` (the axis normal to the field slice)."""
@@ -247,6 +305,19 @@ def summary_line(r: dict[str, Any]) -> str:
         f"RTF train {t['real_time_factor_train']:.1f}x eval {t['real_time_factor_eval']:.1f}x "
         f"({t['total_s']:.1f} s)"
     )
+
+
+def summary_lines(r: dict[str, Any]) -> str:
+    """What ``lmds-bench run`` prints: :func:`summary_line`, each metric, and with a
+    perturbation profile one line per scale of the robustness curve."""
+    lines = [summary_line(r)]
+    for key, value in r["metrics"].items():
+        lines.append(f"  {key}: {value:.4g}" if isinstance(value, float) else f"  {key}: {value}")
+    if r.get("perturbed"):
+        from envs.perturb.curve import curve_line
+
+        lines += [curve_line(r["perturbation"]["profile"], p) for p in r["perturbed"]]
+    return "\n".join(lines)
 
 
 def write_outputs(

@@ -8,9 +8,11 @@ from typing import Any
 from envs.commands.common import (
     TASK_EPILOG,
     add_learner_options,
+    add_perturb_options,
     collect_overrides,
     learners_of,
     make_hook,
+    perturbation_of,
 )
 from envs.commands.sweep import RUN_OPTIONS_EPILOG, add_run_options, execute_spec
 from envs.robot.arms import arm_names
@@ -45,6 +47,7 @@ def add_suite(sub: argparse._SubParsersAction) -> None:
         "--rerun", metavar="PATH.rrd", help="rerun recording (runs one by one in this process)"
     )
     add_learner_options(p, several=True)
+    add_perturb_options(p)
     add_run_options(p, "results/suite")
     p.set_defaults(func=cmd_suite)
 
@@ -64,6 +67,7 @@ def cmd_suite(args: argparse.Namespace) -> int:
         teachers=tuple(t for t in args.teachers.split(",") if t),
         overrides=overrides,
         **_learner_fields(args),
+        **_perturb_fields(args),
     )
     hook = make_hook(args.rerun)
     status = execute_spec(args, spec, hook=hook)
@@ -72,6 +76,19 @@ def cmd_suite(args: argparse.Namespace) -> int:
 
         eprint(f"wrote {args.rerun}")
     return status
+
+
+def _perturb_fields(args: argparse.Namespace) -> dict[str, Any]:
+    """The spec's ``perturb``, ``perturb_scale`` and ``perturb_settings`` from
+    ``--perturb``, ``--perturb-scale`` and ``--perturb-set``; ``{}`` without a profile."""
+    chosen = perturbation_of(args)
+    if not chosen:
+        return {}
+    return {
+        "perturb": chosen["perturb"],
+        "perturb_scale": tuple(chosen["perturb_scales"]),
+        "perturb_settings": chosen["perturb_settings"],
+    }
 
 
 def _learner_fields(args: argparse.Namespace) -> dict[str, Any]:

@@ -10,7 +10,15 @@ from typing import Any
 from envs.exceptions import ConfigError, UnknownNameError
 from envs.perturb.profiles import LiftProfile, Profile, PushProfile, TargetJumpProfile
 
-__all__ = ["PROFILES", "check_applies", "get", "make_profile", "names", "parse_scales"]
+__all__ = [
+    "PROFILES",
+    "catalogue",
+    "check_applies",
+    "get",
+    "make_profile",
+    "names",
+    "parse_scales",
+]
 
 PROFILES: dict[str, type[Profile]] = {
     cls.name: cls for cls in (PushProfile, TargetJumpProfile, LiftProfile)
@@ -121,3 +129,13 @@ def parse_scales(value: str | float | Sequence[Any] | None) -> tuple[float, ...]
             raise ConfigError(f"perturbation scale {s:g} is given twice")
         out.append(s)
     return tuple(out)
+
+
+def catalogue() -> str:
+    """The profiles with their tasks and default ranges, as ``lmds-bench list`` prints them."""
+    lines = ["perturbations (--perturb NAME, --perturb-scale A,B,..., --perturb-set KEY=[LO,HI]):"]
+    for name, cls in PROFILES.items():
+        tasks = "every task" if cls.tasks == ("*",) else "tasks " + ", ".join(cls.tasks)
+        lines.append(f"  {name:<15} {tasks}: {cls.summary}")
+        lines.append(f"  {'':<15} {make_profile(name).describe()}")
+    return "\n".join(lines)

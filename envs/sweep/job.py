@@ -23,6 +23,10 @@ def execute(job: dict[str, Any], hook: Any = None) -> dict[str, Any]:
         kwargs["learner"] = job["learner"]
         if job.get("learner_settings"):
             kwargs["learner_settings"] = job["learner_settings"]
+    if job.get("perturb") is not None:
+        kwargs["perturb"] = job["perturb"]
+        kwargs["perturb_scales"] = job.get("perturb_scales")
+        kwargs["perturb_settings"] = job.get("perturb_settings")
     return run_task(
         job["task"],
         job["arm"],

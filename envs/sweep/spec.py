@@ -9,16 +9,23 @@ apply to every run, and a grid of overrides whose every combination is a variant
     teachers = ["perfect", "none"]
     seeds = "0-9,100,200-205"              # or a list of integers
     learners = ["gpmds", "additive-gp"]   # optional; default: gpmds, not in the run key
+    perturb = "push"                       # optional: a perturbation profile
+    perturb_scale = [0.5, 1, 2, 4]         # its robustness curve (default [1])
     [learner_settings.additive-gp]         # optional, per learner
     lengthscale = 0.03
     [overrides]
     max_episodes = 4
     [grid]
     obstacle_top = [0.27, 0.29]
+    [perturb_settings]                     # optional: replaced ranges of the profile
+    magnitude_n = [40, 120]
 
 Overrides and grid keys apply to every task whose config has the key; a key that no task
-has is an error. :func:`plan` expands a spec into :class:`Job` s, each with its resolved
-config, checked before anything runs.
+has is an error. A perturbation profile must apply to every task of the spec
+(docs/perturbations.md); with one, each run evaluates clean, then once per scale under
+the profile, and the profile, its settings and the scales are part of the run key.
+:func:`plan` expands a spec into :class:`Job` s, each with its resolved config, checked
+before anything runs.
 """
 
 from __future__ import annotations
@@ -48,6 +55,9 @@ _SPEC_KEYS = {
     "seeds",
     "overrides",
     "grid",
+    "perturb",
+    "perturb_scale",
+    "perturb_settings",
 }
 
 
@@ -107,6 +117,9 @@ class SweepSpec:
         grid: key: list of values; every combination is one variant.
         learners: learner names (empty: the task's own policy).
         learner_settings: learner name: settings dict.
+        perturb: a perturbation profile's name, or None (clean evaluation only).
+        perturb_scale: the robustness curve's scales (empty: ``(1,)`` with a profile).
+        perturb_settings: the profile's replaced ranges (field: [low, high]).
     """
 
     name: str = "sweep"
@@ -118,6 +131,9 @@ class SweepSpec:
     grid: dict[str, list[Any]] = field(default_factory=dict)
     learners: tuple[str, ...] = ()
     learner_settings: dict[str, dict[str, Any]] = field(default_factory=dict)
+    perturb: str | None = None
+    perturb_scale: tuple[float, ...] = ()
+    perturb_settings: dict[str, Any] = field(default_factory=dict)
 
 
 def suite_spec() -> SweepSpec:
@@ -144,7 +160,7 @@ def spec_from_dict(doc: dict[str, Any], name: str = "sweep") -> SweepSpec:
             f"unknown spec key(s) {', '.join(unknown)}; valid: {', '.join(sorted(_SPEC_KEYS))}"
         )
     base = SweepSpec()
-    for key in ("overrides", "grid", "learner_settings"):
+    for key in ("overrides", "grid", "learner_settings", "perturb_settings"):
         if not isinstance(doc.get(key, {}), dict):
             raise ConfigError(f"spec key {key!r} must be a table of key = value")
     grid = doc.get("grid", {})
@@ -158,6 +174,14 @@ def spec_from_dict(doc: dict[str, Any], name: str = "sweep") -> SweepSpec:
     learners = doc.get("learners", [])
     if learners:
         learners = _names(doc, "learners", ())
+    perturb = doc.get("perturb")
+    if perturb is not None and not (isinstance(perturb, str) and perturb.strip()):
+        raise ConfigError(f"spec key 'perturb' must be a profile name, got {perturb!r}")
+    scales: tuple[float, ...] = ()
+    if "perturb_scale" in doc:
+        from envs.perturb import parse_scales
+
+        scales = parse_scales(doc["perturb_scale"])
     return SweepSpec(
         name=str(doc.get("name", name)),
         tasks=_names(doc, "tasks", base.tasks),
@@ -168,6 +192,9 @@ def spec_from_dict(doc: dict[str, Any], name: str = "sweep") -> SweepSpec:
         grid={k: list(v) for k, v in grid.items()},
         learners=tuple(learners),
         learner_settings={k: dict(v) for k, v in learner_settings.items()},
+        perturb=None if perturb is None else perturb.strip(),
+        perturb_scale=scales,
+        perturb_settings=dict(doc.get("perturb_settings", {})),
     )
 
 
@@ -208,6 +235,9 @@ class Job:
         overrides: the config overrides given to ``run_task``.
         config: the resolved config (every field), for the run key.
         learner, learner_settings: the learner, when the spec names one.
+        perturb, perturb_scales, perturb_settings: the perturbation profile (versioned
+            name), the curve's scales and the profile's resolved settings, when the spec
+            names one.
     """
 
     task: str
@@ -218,13 +248,19 @@ class Job:
     config: dict[str, Any]
     learner: str | None = None
     learner_settings: dict[str, Any] | None = None
+    perturb: str | None = None
+    perturb_scales: list[float] | None = None
+    perturb_settings: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """The job as a JSON-able dict (``learner`` fields only when present)."""
+        """The job as a JSON-able dict (``learner`` and ``perturb`` fields only when present)."""
         d = dataclasses.asdict(self)
         if self.learner is None:
             d.pop("learner")
             d.pop("learner_settings")
+        if self.perturb is None:
+            for key in ("perturb", "perturb_scales", "perturb_settings"):
+                d.pop(key)
         return d
 
 
@@ -232,6 +268,28 @@ def _variants(spec: SweepSpec) -> list[dict[str, Any]]:
     keys = list(spec.grid)
     combos = itertools.product(*(spec.grid[k] for k in keys)) if keys else [()]
     return [{**spec.overrides, **dict(zip(keys, combo, strict=True))} for combo in combos]
+
+
+def _perturbation(
+    spec: SweepSpec, tasks: list[str]
+) -> tuple[str | None, list[float] | None, dict[str, Any] | None]:
+    """The jobs' ``(perturb, perturb_scales, perturb_settings)``, checked: the profile,
+    its settings and scales, and that it applies to every task."""
+    if spec.perturb is None:
+        if spec.perturb_scale or spec.perturb_settings:
+            raise ConfigError("spec keys perturb_scale and perturb_settings need perturb")
+        return None, None, None
+    from envs.perturb import make_profile, parse_scales
+
+    profile = make_profile(spec.perturb, spec.perturb_settings)
+    other = [t for t in tasks if not profile.applies_to(t)]
+    if other:
+        raise ConfigError(
+            f"perturbation {profile.name} does not apply to {', '.join(other)}; it applies "
+            f"to tasks matching {', '.join(profile.tasks)}: narrow the spec's tasks"
+        )
+    scales = parse_scales(list(spec.perturb_scale) or None)
+    return profile.name, list(scales), profile.to_dict()
 
 
 def plan(spec: SweepSpec) -> list[Job]:
@@ -265,6 +323,7 @@ def plan(spec: SweepSpec) -> list[Job]:
         raise ConfigError(
             f"learner_settings for {', '.join(stray)}, which 'learners' does not list"
         )
+    perturb = _perturbation(spec, tasks)
     fields = {t: set(key_names(get(t).config_class)) for t in tasks}
     keys = set(spec.overrides) | set(spec.grid)
     unknown = sorted(keys - set().union(*fields.values()))
@@ -284,7 +343,9 @@ def plan(spec: SweepSpec) -> list[Job]:
                 for teacher, learner in itertools.product(spec.teachers, learners):
                     settings = spec.learner_settings.get(learner, {}) if learner else None
                     for seed in spec.seeds:
-                        job = Job(task, arm, teacher, seed, mine, config, learner, settings)
+                        job = Job(
+                            task, arm, teacher, seed, mine, config, learner, settings, *perturb
+                        )
                         ident = json.dumps(job.to_dict() | {"overrides": None}, sort_keys=True)
                         if ident not in seen:
                             seen.add(ident)

@@ -1,9 +1,10 @@
 """The result store of a sweep: one JSON file per run, written atomically as it finishes.
 
 A run's key is the SHA-256 of what determines its result: task, arm, teacher, learner and
-its settings (when given), seed, the resolved config and the project's version. Its file
-is named readably, ``<task>_<arm>_<teacher>[_<learner>]_seed<seed>-<key[:8]>.json``, and
-holds the key (``run_key``) and the outcome (``run_status``):
+its settings (when given), seed, the resolved config, the perturbation (profile, its
+resolved settings and the scales, when given) and the project's version. Its file is
+named readably, ``<task>_<arm>_<teacher>[_<learner>][_<profile>]_seed<seed>-<key[:8]>.json``,
+and holds the key (``run_key``) and the outcome (``run_status``):
 
 - ``"ok"``: the run's result document (as ``lmds-bench run --json`` writes it) with
   ``run_key`` and ``run_status`` added;
@@ -52,6 +53,12 @@ def run_key(job: Job, version: str | None = None) -> str:
     if job.learner is not None:
         doc["learner"] = job.learner
         doc["learner_settings"] = job.learner_settings or {}
+    if job.perturb is not None:  # absent without a profile: the keys of clean runs stay
+        doc["perturb"] = {
+            "profile": job.perturb,
+            "scales": list(job.perturb_scales or [1.0]),
+            "settings": job.perturb_settings or {},
+        }
     text = json.dumps(doc, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -63,6 +70,7 @@ def _safe(text: str) -> str:
 def file_name(job: Job, key: str) -> str:
     """The readable file name of a run's record."""
     parts = [job.task, job.arm, job.teacher] + ([job.learner] if job.learner else [])
+    parts += [job.perturb] if job.perturb else []
     return "_".join(_safe(p) for p in parts) + f"_seed{job.seed}-{key[:8]}.json"
 
 
