@@ -5,29 +5,39 @@ of documents:
 
 - LASA results (``lmds-bench lasa --json``): keys ``protocol``, ``settings``, ``results``
   (one dict per shape and method) and ``summary``;
-- task runs (``lmds-bench run --json``): keys ``task``, ``arm``, ``seed``, ``success``,
-  ``episodes_to_success`` and, optionally, ``config``, ``correction_time_s``,
-  ``points_kept``, ``metrics``, ``evaluation_success_rate``, ``timings``, ``versions`` and a
-  per-episode list ``episodes`` (``episode``, ``phase``, ``success``, ``corrections``,
-  ``points_kept`` or ``points_total``, ``correction_time_s``, tracking-error statistics at
-  the top level or in the episode's ``metrics``). A document holding such runs in a list
-  (``runs`` or ``results``) counts as several runs.
+- task runs (``lmds-bench run --json``, a sweep store's records): keys ``task``, ``arm``,
+  ``seed`` and, optionally, ``teacher``, ``learner``, ``converged``, ``solved``,
+  ``episodes_to_convergence``, ``evaluation_success_rate``, ``config``,
+  ``correction_time_s``, ``points_kept``, ``metrics``, ``timings``, ``versions`` and a
+  per-episode list ``episodes`` (``episode``, ``phase``, ``points_total`` or
+  ``points_kept``, ``correction_time_s``, tracking-error statistics at the top level or
+  in the episode's ``metrics``). Version 1 documents (run-level ``success``,
+  ``episodes_to_success``) are read through :func:`envs.teaching.result.upgrade`; where
+  one records no ``solved``, it is derived (converged and at least 80 % of the held-out
+  evaluation succeeded) and the page says for how many runs. A document holding runs in
+  a list (``runs`` or ``results``) counts as several runs.
 
-Every optional key may be missing; the page says what it could not show. Other JSON files
-are listed as skipped. The page (``report.md``) and its plots go to ``out_dir``:
+The words are the loop's (:mod:`envs.teaching.result`): a run *converged* when its loop
+ended on an episode that succeeded with no correction absorbed, it is *solved* when it
+converged and at least 80 % of its held-out evaluation episodes succeeded; *evaluation
+success* is that fraction. Every optional key may be missing; the page says what it
+could not show. Other JSON files are listed as skipped. The page (``report.md``) and its
+plots (:mod:`envs.outputs.report_plots`: one panel per task in a grid, learners by
+colour, arms by hatching or marker) go to ``out_dir``:
 
-- ``success.png``: success rate per task and arm (over seeds), and the mean evaluation
-  success rate where runs report one;
-- ``episodes_to_success.png``: episodes to success per task and arm, one dot per run
-  (runs that never succeeded drawn at the top as crosses);
-- ``learning_curves.png``: per training episode (mean over seeds), one column per task,
-  one line per arm: tracking error, points kept (``points_total`` or ``points_kept``) and
-  the teacher's correction time, each row drawn where the runs report it;
+- ``success.png``: per task, the solved rate and the mean evaluation success of each
+  learner and arm (over seeds), with a table of the same at a glance;
+- ``episodes_to_convergence.png``: episodes to convergence of every run (solved,
+  converged only, never converged told apart);
+- ``learning_points.png``, ``learning_tracking_error.png``,
+  ``learning_teacher_time.png``: per task and learner over the training episodes, the
+  median over the runs with a band; a quantity the same everywhere is said in a line;
 - ``lasa_success.png``: LASA per shape and method: success rate (all starts), mean
   reference distance (OOD starts) and DTW;
-- with runs of several learners (``learner`` in the run), a "Learners compared" section:
-  per task a table and ``learners_<task>.png`` (:mod:`envs.outputs.report_learners`),
-  and the LASA section starts with one row per learner over the LASA files.
+- with runs of several learners, a "Learners compared" section: per task a table and
+  ``learners_<task>.png`` (what learning cost), and the ranking with intervals
+  (:mod:`envs.outputs.report_learners`); the LASA section starts with one row per
+  learner over the LASA files.
 
 Plots are drawn off-screen (matplotlib's Agg backend); files are written through a
 temporary name and a rename.
@@ -41,37 +51,74 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from envs.outputs.report_data import (
     Report,
+    _cells,
     _converged_of,
+    _eval_of,
     _fmt,
-    _groups,
     _learner,
     _num,
     _pct,
     _seed_key,
+    _solved_of,
     load_results,
+    summarise,
 )
 from envs.outputs.report_learners import comparison_section, lasa_learner_rows
 from envs.outputs.report_plots import (
-    _plot_episodes_to_success,
+    QUANTITIES,
+    Palette,
+    _plot_curves,
+    _plot_episodes,
+    _plot_headline,
     _plot_lasa,
-    _plot_learning_curves,
-    _plot_success,
 )
 
 __all__ = ["Report", "load_results", "make_report"]
 
 
 # ---------------------------------------------------------------------------- markdown
-def _runs_section(runs: list[dict[str, Any]]) -> list[str]:
-    several = len({_learner(r) for r in runs}) > 1  # a learner column only then
+WORDS = (
+    "*Converged*: the loop ended on a training episode that succeeded with no correction "
+    "the learner absorbed. *Solved*: converged, and at least 80 % of the held-out "
+    "evaluation episodes succeeded. *Evaluation success*: the fraction of held-out "
+    "evaluation episodes that succeeded (no teacher). A learner that keeps nothing "
+    "(`none`) converges on an episode the teacher saved: read it with *solved*."
+)
+
+
+def _glance(runs: list[dict[str, Any]], palette: Palette) -> list[str]:
+    """Rows task / teacher and arm, columns learners: ``solved k/n · eval x%``."""
+    cells = _cells(runs)
+    rows = sorted({(t, a) for t, _, a in cells})
+    learners = palette.learners
     lines = [
-        "| task | arm | teacher | " + ("learner | " if several else "") + "seed | success | "
-        "episodes to success | eval. success | points kept | correction time [s] | file |",
-        "|---|---|---|" + ("---|" if several else "") + "---|---|---|---|---|---|---|",
+        "| task / teacher | arm | " + " | ".join(learners) + " |",
+        "|---|---|" + "---|" * len(learners),
+    ]
+    for task, arm in rows:
+        out = []
+        for learner in learners:
+            rs = cells.get((task, learner, arm))
+            if not rs:
+                out.append("–")
+                continue
+            s = summarise(rs)
+            done, known = s.solved
+            solved = f"**{done}/{known}**" if known and done == known else f"{done}/{known}"
+            out.append(f"{solved if known else '–'} · {_pct(s.evaluation)}")
+        lines.append(f"| {task} | {arm} | " + " | ".join(out) + " |")
+    return lines
+
+
+def _runs_section(runs: list[dict[str, Any]], palette: Palette) -> list[str]:
+    several = len(palette.learners) > 1  # a learner column only then
+    lines = [
+        "| task | arm | teacher | " + ("learner | " if several else "") + "seed | converged | "
+        "episodes to convergence | solved | eval. success | points kept | "
+        "correction time [s] | file |",
+        "|---|---|---|" + ("---|" if several else "") + "---|---|---|---|---|---|---|---|",
     ]
     order = sorted(
         runs,
@@ -79,47 +126,57 @@ def _runs_section(runs: list[dict[str, Any]]) -> list[str]:
             str(r["task"]),
             str(r["arm"]),
             str(r.get("teacher")),
-            _learner(r),
+            palette.learners.index(_learner(r)),
             _seed_key(r),
         ),
     )
+    derived = 0
     for r in order:
+        solved, was_derived = _solved_of(r)
+        derived += was_derived
         lines.append(
             f"| {r['task']} | {r['arm']} | {r.get('teacher', '–')} | "
             + (f"{_learner(r)} | " if several else "")
             + f"{_fmt(r.get('seed'))} | "
             f"{_fmt(_converged_of(r))} | "
             f"{_fmt(r.get('episodes_to_convergence'))} | "
-            f"{_pct(r.get('evaluation_success_rate'))} | "
+            f"{_fmt(solved)}{'*' if was_derived else ''} | "
+            f"{_pct(_eval_of(r))} | "
             f"{_fmt(r.get('points_kept'))} | {_fmt(r.get('correction_time_s'))} | "
             f"`{r['_file']}` |"
         )
-    lines += ["", "Per task, teacher and arm (over seeds):", ""]
-    lines += [
-        "| task / teacher | arm | runs | successful | episodes to success (median) | "
-        "eval. success (mean) | points kept (mean) |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for (task, arm), rs in _groups(runs).items():
-        ok = [s for s in (_converged_of(r) for r in rs) if s is not None]
-        ets = [v for v in (_num(r.get("episodes_to_convergence")) for r in rs) if v is not None]
-        ev = [v for v in (_num(r.get("evaluation_success_rate")) for r in rs) if v is not None]
-        kept = [v for v in (_num(r.get("points_kept")) for r in rs) if v is not None]
-        lines.append(
-            f"| {task} | {arm} | {len(rs)} | "
-            f"{f'{sum(ok)}/{len(ok)}' if ok else '–'} | "
-            f"{_fmt(float(np.median(ets)) if ets else None, '.1f')} | "
-            f"{_pct(np.mean(ev)) if ev else '–'} | "
-            f"{_fmt(float(np.mean(kept)) if kept else None, '.0f')} |"
-        )
-    metrics = _metrics_table(runs)
+    if derived:
+        lines += [
+            "",
+            f"\\* {derived} run(s) record no `solved` (version 1 documents made before the "
+            "flag): derived as converged and at least 80 % evaluation success.",
+        ]
+    if several:  # the learners' tables above hold the same figures per task
+        lines += ["", "Over seeds, per task, learner and arm: the tables of *Learners compared*."]
+    else:
+        lines += ["", "Per task, teacher and arm (over seeds):", ""]
+        lines += [
+            "| task / teacher | arm | runs | converged | solved | "
+            "episodes to convergence (median) | eval. success (mean) | points kept (mean) |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for (task, _, arm), rs in _cells(runs).items():
+            s = summarise(rs)
+            conv = f"{s.converged[0]}/{s.converged[1]}" if s.converged[1] else "–"
+            solved = f"{s.solved[0]}/{s.solved[1]}" if s.solved[1] else "–"
+            lines.append(
+                f"| {task} | {arm} | {s.runs} | {conv} | {solved} | "
+                f"{_fmt(s.episodes_to_convergence, '.1f')} | {_pct(s.evaluation)} | "
+                f"{_fmt(s.points_kept, '.0f')} |"
+            )
+    metrics = _metrics_table(runs, palette)
     if metrics:
         lines += ["", "Task metrics (numbers in each run's `metrics`):", "", *metrics]
         lines += [
             "`eval_*_mean` / `eval_*_max`: mean and largest over the held-out evaluation "
             "episodes; `first_episode_success`: 1 when the first training episode ended in "
             "success, with or without the teacher's help (not the number of episodes "
-            "needed: that is `episodes to success`); `train_interventions`, "
+            "needed: that is `episodes to convergence`); `train_interventions`, "
             "`correction_pairs`: the teacher's corrections over all training episodes and "
             "the (x, xdot) pairs they recorded.",
         ]
@@ -139,8 +196,9 @@ def _flat_numbers(d: Any, prefix: str = "") -> dict[str, float]:
     return out
 
 
-def _metrics_table(runs: list[dict[str, Any]]) -> list[str]:
+def _metrics_table(runs: list[dict[str, Any]], palette: Palette) -> list[str]:
     """One table per task of the numbers in the runs' ``metrics`` (at most 16 columns)."""
+    several = len(palette.learners) > 1
     out: list[str] = []
     by_task: dict[str, list[dict[str, Any]]] = defaultdict(list)
     for r in runs:
@@ -153,19 +211,38 @@ def _metrics_table(runs: list[dict[str, Any]]) -> list[str]:
         out += [
             f"`{task}`:",
             "",
-            "| arm | teacher | seed | " + " | ".join(keys) + " |",
-            "|---|---|---|" + "---|" * len(keys),
+            "| arm | teacher | "
+            + ("learner | " if several else "")
+            + "seed | "
+            + " | ".join(keys)
+            + " |",
+            "|---|---|" + ("---|" if several else "") + "---|" + "---|" * len(keys),
         ]
         order = sorted(
             flat,
-            key=lambda rf: (str(rf[0]["arm"]), str(rf[0].get("teacher")), _seed_key(rf[0])),
+            key=lambda rf: (
+                str(rf[0]["arm"]),
+                str(rf[0].get("teacher")),
+                palette.learners.index(_learner(rf[0])),
+                _seed_key(rf[0]),
+            ),
         )
         for r, f in order:
             cells = " | ".join(_fmt(f.get(k)) for k in keys)
             out.append(
-                f"| {r['arm']} | {r.get('teacher', '?')} | {_fmt(r.get('seed'))} | {cells} |"
+                f"| {r['arm']} | {r.get('teacher', '?')} | "
+                + (f"{_learner(r)} | " if several else "")
+                + f"{_fmt(r.get('seed'))} | {cells} |"
             )
         out.append("")
+    return out
+
+
+def _flat(d: dict[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
+    """The leaves of nested settings as (``key.sub``, value)."""
+    out: list[tuple[str, Any]] = []
+    for k, v in d.items():
+        out += _flat(v, f"{prefix}{k}.") if isinstance(v, dict) else [(f"{prefix}{k}", v)]
     return out
 
 
@@ -173,7 +250,7 @@ def _lasa_section(doc: dict[str, Any]) -> list[str]:
     lines = [f"File `{doc['_file']}`, protocol `{doc.get('protocol', '?')}`."]
     settings = doc.get("settings")
     if isinstance(settings, dict):
-        lines.append("Settings: " + ", ".join(f"`{k}={v}`" for k, v in settings.items()) + ".")
+        lines.append("Settings: " + ", ".join(f"`{k}={v}`" for k, v in _flat(settings)) + ".")
     summary = doc.get("summary")
     if isinstance(summary, dict) and summary:
         lines += [
@@ -254,6 +331,54 @@ def _write_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def _what(runs: list[dict[str, Any]]) -> str:
+    """`` (T tasks x A arms x L learners, S seeds)`` of the runs, or nothing."""
+    if not runs:
+        return ""
+    counts = [
+        (len({str(r["task"]) for r in runs}), "task"),
+        (len({str(r["arm"]) for r in runs}), "arm"),
+        (len({_learner(r) for r in runs}), "learner"),
+    ]
+    seeds = len({str(r.get("seed")) for r in runs})
+    parts = " x ".join(f"{n} {w}{'s' if n != 1 else ''}" for n, w in counts)
+    return f" ({parts}; {seeds} seed{'s' if seeds != 1 else ''})"
+
+
+def _task_sections(runs: list[dict[str, Any]], out: Path) -> list[str]:
+    """The task runs' part of the page: the headline figure and table, episodes to
+    convergence, the learning curves, the learner comparison and every run."""
+    palette = Palette.of(runs)
+    md = ["## Task runs", "", WORDS, ""]
+    p = _plot_headline(runs, out / "success.png", palette)
+    md += [f"![solved rate and evaluation success per task, learner and arm]({p.name})", ""]
+    md += [
+        "At a glance: solved runs / runs · mean evaluation success (bold: every run solved).",
+        "",
+        *_glance(runs, palette),
+        "",
+    ]
+    p = _plot_episodes(runs, out / "episodes_to_convergence.png", palette)
+    md += ["### Episodes to convergence", "", f"![episodes to convergence]({p.name})", ""]
+    md += ["### Learning curves", ""]
+    notes, drawn = [], False
+    for q in QUANTITIES:
+        got = _plot_curves(runs, out / q.file, palette, q)
+        if isinstance(got, Path):
+            alt = q.label.replace("[", "(").replace("]", ")")
+            md += [f"![{alt}]({got.name})", ""]
+            drawn = True
+        elif isinstance(got, str):
+            notes.append(got)
+    if not drawn and not notes:
+        md += ["_No per-episode data (`episodes`) in the runs: no learning curves._", ""]
+    for note in notes:
+        md += [f"Not drawn, the same everywhere: {note}.", ""]
+    md += comparison_section(runs, out, palette)
+    md += ["## Every run", "", *_runs_section(runs, palette), ""]
+    return md
+
+
 def make_report(
     results_dir: str | os.PathLike[str], out_dir: str | os.PathLike[str] | None = None
 ) -> Path:
@@ -287,7 +412,8 @@ def make_report(
     out.mkdir(parents=True, exist_ok=True)
     md: list[str] = ["# lmds-bench results", ""]
     md.append(
-        f"From `{root}`: {len(found.runs)} task run(s), {len(found.lasa)} LASA result file(s)"
+        f"From `{root}`: {len(found.runs)} task run(s){_what(found.runs)}, "
+        f"{len(found.lasa)} LASA result file(s)"
         + (f", {len(found.skipped)} file(s) skipped" if found.skipped else "")
         + (
             f"; {len(found.duplicates)} run(s) found twice counted once."
@@ -299,18 +425,7 @@ def make_report(
     for w in _drift([*found.runs, *found.lasa]):  # said first, and again under Versions
         md += [f"> **Warning.** {w}", ""]
     if found.runs:
-        md += ["## Task runs", ""]
-        p = _plot_success(found.runs, out / "success.png")
-        md += [f"![success per task and arm]({p.name})", ""]
-        p = _plot_episodes_to_success(found.runs, out / "episodes_to_success.png")
-        md += [f"![episodes to success]({p.name})", ""]
-        curves = _plot_learning_curves(found.runs, out / "learning_curves.png")
-        if curves is not None:
-            md += [f"![learning curves]({curves.name})", ""]
-        else:
-            md += ["_No per-episode data (`episodes`) in the runs: no learning curves._", ""]
-        md += _runs_section(found.runs) + [""]
-        md += comparison_section(found.runs, out)
+        md += _task_sections(found.runs, out)
     else:
         md += ["_No task runs found._", ""]
     if found.lasa:

@@ -1,5 +1,11 @@
 """Reading benchmark results for the report: which JSON documents are runs or LASA results,
-and the tolerant accessors of their optional fields."""
+the tolerant accessors of their optional fields, and the figures of a group of runs
+(:func:`summarise`: converged, solved, evaluation success, episodes to convergence).
+
+Run documents of every result version are read: :func:`load_results` upgrades version 1
+(run-level ``success``, ``episodes_to_success``) through
+:func:`envs.teaching.result.upgrade`; a version 1 document made before ``solved``
+existed has it derived by :func:`_solved_of`."""
 
 from __future__ import annotations
 
@@ -12,10 +18,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from envs.exceptions import NotFoundError
 from envs.teaching.result import upgrade
 
-__all__ = ["Report", "load_results"]
+__all__ = ["CellSummary", "Report", "learner_order", "load_results", "summarise"]
 
 _ERROR_KEYS = (
     "tracking_error_mean",
@@ -156,6 +164,34 @@ def _converged_of(run: dict[str, Any]) -> bool | None:
     return value if isinstance(value, bool) else None
 
 
+#: A converged run is solved when at least this fraction of its held-out evaluation
+#: succeeded (:data:`envs.teaching.loop.SOLVED_EVALUATION_RATE`, checked equal by the
+#: tests; the loop module is not imported here, it loads the simulator).
+SOLVED_EVALUATION_RATE = 0.8
+
+
+def _eval_of(run: dict[str, Any]) -> float | None:
+    """The run's ``evaluation_success_rate`` (a fraction in [0, 1]), or None."""
+    value = _num(run.get("evaluation_success_rate"))
+    return value if value is not None and 0.0 <= value <= 1.0 else None
+
+
+def _solved_of(run: dict[str, Any]) -> tuple[bool | None, bool]:
+    """The run's ``solved`` flag and whether it was derived.
+
+    A run that records ``solved`` gives it as is; a version 1 document made before the
+    flag existed gives ``converged and evaluation_success_rate >=``
+    :data:`SOLVED_EVALUATION_RATE` (derived: True), or None when either is missing.
+    """
+    value = run.get("solved")
+    if isinstance(value, bool):
+        return value, False
+    converged, rate = _converged_of(run), _eval_of(run)
+    if converged is None or rate is None:
+        return None, False
+    return bool(converged and rate >= SOLVED_EVALUATION_RATE), True
+
+
 def _seed_key(run: dict[str, Any]) -> tuple[int, str]:
     seed = run.get("seed")
     return (seed, "") if isinstance(seed, int) else (1 << 62, str(seed))
@@ -190,13 +226,69 @@ def _learner(run: dict[str, Any]) -> str:
     return value if isinstance(value, str) and value else "gpmds"
 
 
-def _groups(runs: Iterable[dict[str, Any]]) -> dict[tuple[str, str], list[dict[str, Any]]]:
-    """Runs grouped by (task / teacher, arm): runs with different teachers never mix; with
-    several learners the label is ``task / teacher / learner``, so learners never mix."""
-    runs = list(runs)
-    several = len({_learner(r) for r in runs}) > 1
-    out: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
+def learner_order(names: Iterable[str]) -> list[str]:
+    """The learners in the report's order: the built-in ones as the registry lists them
+    (:data:`lmds.learners.registry.BUILTIN_NAMES`), then any other name sorted."""
+    from lmds.learners.registry import BUILTIN_NAMES
+
+    found = set(names)
+    return [n for n in BUILTIN_NAMES if n in found] + sorted(found - set(BUILTIN_NAMES))
+
+
+def _cells(
+    runs: Iterable[dict[str, Any]],
+) -> dict[tuple[str, str, str], list[dict[str, Any]]]:
+    """Runs grouped by (task / teacher, learner, arm), the seeds of one condition:
+    tasks sorted, learners in :func:`learner_order`, arms sorted."""
+    out: dict[tuple[str, str, str], list[dict[str, Any]]] = defaultdict(list)
     for r in runs:
-        label = _task_label(r) + (f" / {_learner(r)}" if several else "")
-        out[(label, str(r["arm"]))].append(r)
-    return dict(sorted(out.items()))
+        out[(_task_label(r), _learner(r), str(r["arm"]))].append(r)
+    rank = {n: i for i, n in enumerate(learner_order(k[1] for k in out))}
+    return dict(sorted(out.items(), key=lambda kv: (kv[0][0], rank[kv[0][1]], kv[0][2])))
+
+
+@dataclass(frozen=True)
+class CellSummary:
+    """The figures of a group of runs (one task / teacher, learner and arm, over seeds).
+
+    Attributes:
+        runs: how many runs.
+        converged, solved: (how many, out of how many record it); ``solved`` counts the
+            derived flags of version 1 documents too (:func:`_solved_of`).
+        solved_derived: how many of the solved flags were derived.
+        evaluation: mean evaluation success rate (fraction), None if no run records it.
+        episodes_to_convergence: median over the converged runs, None if none.
+        points_kept: mean points kept at the end, None if no run records it.
+    """
+
+    runs: int
+    converged: tuple[int, int]
+    solved: tuple[int, int]
+    solved_derived: int
+    evaluation: float | None
+    episodes_to_convergence: float | None
+    points_kept: float | None
+
+    @property
+    def solved_rate(self) -> float | None:
+        """Solved runs over the runs that record (or let derive) the flag."""
+        k, n = self.solved
+        return k / n if n else None
+
+
+def summarise(rs: list[dict[str, Any]]) -> CellSummary:
+    """The :class:`CellSummary` of the runs ``rs``."""
+    conv = [c for c in (_converged_of(r) for r in rs) if c is not None]
+    solved = [s for s in (_solved_of(r) for r in rs) if s[0] is not None]
+    ev = [v for v in (_eval_of(r) for r in rs) if v is not None]
+    ets = [v for v in (_num(r.get("episodes_to_convergence")) for r in rs) if v is not None]
+    kept = [v for v in (_num(r.get("points_kept")) for r in rs) if v is not None]
+    return CellSummary(
+        runs=len(rs),
+        converged=(sum(conv), len(conv)),
+        solved=(sum(bool(s) for s, _ in solved), len(solved)),
+        solved_derived=sum(d for _, d in solved),
+        evaluation=float(np.mean(ev)) if ev else None,
+        episodes_to_convergence=float(np.median(ets)) if ets else None,
+        points_kept=float(np.mean(kept)) if kept else None,
+    )

@@ -3,14 +3,16 @@
 Task runs (``lmds-bench run/suite/sweep --learner(s)``) record ``learner`` (a run without
 it is ``gpmds``, the only learner before learners could be chosen). When the runs hold
 more than one learner, :func:`comparison_section` writes, per task and teacher, one table
-with a row per (learner, arm) over the seeds, and one plot (``learners_<task>.png``):
-loop converged (the fraction of runs whose loop ended with a converged episode:
-``envs.teaching.loop.converged_episode``), solved (converged and the held-out
-evaluation mostly successful; for a learner that keeps nothing, such as ``none``, an
-episode saved by the teacher converges too, since its corrections change nothing:
-read it with ``solved``), evaluation success, episodes to success, teacher time (the
-teacher's correction time), points kept, learning time per run (``timings.learning_s``)
-and query time (``timings.query_s / timings.queries``, one velocity call).
+with a row per (learner, arm) over the seeds, and one plot of what the learning cost
+(``learners_<task>.png``: teacher time, points kept, learning time, query time). The
+columns: converged (the fraction of runs whose loop ended on an episode that succeeded
+with no correction absorbed: ``envs.teaching.loop.converged_episode``), solved
+(converged and at least 80 % of the held-out evaluation succeeded; a learner that keeps
+nothing, such as ``none``, converges on an episode the teacher saved, since its
+corrections change nothing: read it with ``solved``), evaluation success, episodes to
+convergence, teacher time (the teacher's correction time), points kept, learning time
+per run (``timings.learning_s``) and query time (``timings.query_s / timings.queries``,
+one velocity call). Then the ranking with 95 % intervals (:func:`interval_section`).
 
 LASA documents (``lmds-bench lasa --json``, ``benchmarks/lasa_learners.py --json``) hold a
 summary per method; :func:`lasa_learner_rows` gathers one row per learner over all of
@@ -26,7 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from envs.outputs.report_data import _converged_of, _fmt, _num, _pct
+from envs.outputs.report_data import _converged_of, _fmt, _num, _pct, _solved_of, learner_order
+from envs.outputs.report_plots import Palette
 
 __all__ = [
     "DEFAULT_LEARNER",
@@ -41,14 +44,14 @@ DEFAULT_LEARNER = "gpmds"
 
 #: (column, unit) of the comparison, in table order.
 COLUMNS = (
-    ("loop converged", ""),
+    ("converged", ""),
     ("solved", ""),
     ("eval. success", ""),
-    ("episodes to success", ""),
+    ("episodes to convergence", ""),
     ("teacher time", "s"),
     ("points kept", ""),
     ("learning time", "s"),
-    ("query time", "us"),
+    ("query time", "µs"),
 )
 
 
@@ -59,8 +62,9 @@ def learner_of(run: dict[str, Any]) -> str:
 
 
 def learners_in(runs: list[dict[str, Any]]) -> list[str]:
-    """The learners of the runs, in order of first appearance."""
-    return list(dict.fromkeys(learner_of(r) for r in runs))
+    """The learners of the runs in the report's order
+    (:func:`envs.outputs.report_data.learner_order`)."""
+    return learner_order(learner_of(r) for r in runs)
 
 
 def _mean(values: list[float | None]) -> float | None:
@@ -83,30 +87,36 @@ def figures(rs: list[dict[str, Any]]) -> dict[str, Any]:
     """The comparison figures of a group of runs (same task, teacher, arm, learner).
 
     Returns:
-        ``runs``, ``loop converged`` (fraction), ``solved`` (fraction of the runs that
-        record it: converged and the evaluation mostly successful), ``eval. success``
-        (mean fraction),
-        ``episodes to success`` (median over the converged runs, None if none),
-        ``teacher time`` [s], ``points kept``, ``learning time`` [s] per run (means),
-        ``query time`` [us] per velocity call (mean).
+        ``runs``, ``converged`` (fraction), ``solved`` (fraction of the runs that record
+        it, or, for version 1 documents made before the flag, let it be derived:
+        converged and at least 80 % of the evaluation succeeded), ``eval. success``
+        (mean fraction), ``episodes to convergence`` (median over the converged runs,
+        None if none), ``teacher time`` [s], ``points kept``, ``learning time`` [s] per
+        run (means), ``query time`` [us] per velocity call (mean). ``loop converged``
+        and ``episodes to success`` repeat ``converged`` and ``episodes to convergence``
+        under their former names (``lmds-bench table`` reads those).
     """
     ok = [s for s in (_converged_of(r) for r in rs) if s is not None]
     ets = [v for v in (_num(r.get("episodes_to_convergence")) for r in rs) if v is not None]
-    return {
+    solved = [_solved_of(r)[0] for r in rs]
+    out = {
         "runs": len(rs),
-        "loop converged": float(np.mean(ok)) if ok else None,
-        "solved": _mean([_num(r.get("solved")) for r in rs]),
+        "converged": float(np.mean(ok)) if ok else None,
+        "solved": _mean([None if s is None else float(s) for s in solved]),
         "eval. success": _mean([_num(r.get("evaluation_success_rate")) for r in rs]),
-        "episodes to success": float(np.median(ets)) if ets else None,
+        "episodes to convergence": float(np.median(ets)) if ets else None,
         "teacher time": _mean([_num(r.get("correction_time_s")) for r in rs]),
         "points kept": _mean([_num(r.get("points_kept")) for r in rs]),
         "learning time": _mean([_learn_s(r) for r in rs]),
         "query time": _mean([_query_us(r) for r in rs]),
     }
+    out["loop converged"] = out["converged"]
+    out["episodes to success"] = out["episodes to convergence"]
+    return out
 
 
 def _by_task(runs: list[dict[str, Any]]) -> dict[str, dict[tuple[str, str], list[Any]]]:
-    """``"task / teacher"`` -> (learner, arm) -> runs, learners in first-seen order."""
+    """``"task / teacher"`` -> (learner, arm) -> runs, learners in the report's order."""
     order = {n: i for i, n in enumerate(learners_in(runs))}
     out: dict[str, dict[tuple[str, str], list[Any]]] = defaultdict(lambda: defaultdict(list))
     for r in runs:
@@ -119,9 +129,9 @@ def _by_task(runs: list[dict[str, Any]]) -> dict[str, dict[tuple[str, str], list
 
 
 def _cell(name: str, value: Any) -> str:
-    if name in ("loop converged", "solved", "eval. success"):
+    if name in ("converged", "solved", "eval. success"):
         return _pct(value)
-    if name == "episodes to success":
+    if name == "episodes to convergence":
         return _fmt(value, ".1f")
     if name == "points kept":
         return _fmt(value, ".0f")
@@ -134,37 +144,45 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9.-]+", "_", text).strip("_")
 
 
-def comparison_section(runs: list[dict[str, Any]], out: Path) -> list[str]:
+def comparison_section(
+    runs: list[dict[str, Any]], out: Path, palette: Palette | None = None
+) -> list[str]:
     """Markdown lines (and one PNG per task in ``out``) comparing the learners.
+
+    Args:
+        runs: the task runs.
+        out: the report's folder.
+        palette: the report's colours (default: those of ``runs``).
 
     Returns ``[]`` when the runs hold one learner only.
     """
     if len(learners_in(runs)) < 2:
         return []
+    palette = palette or Palette.of(runs)
     heads = [f"{c} [{u}]" if u else c for c, u in COLUMNS]
     lines = [
         "## Learners compared",
         "",
-        "Per task and teacher, one row per learner and arm over the seeds: loop converged "
-        "(runs whose loop reached a converged episode), solved (converged with the "
-        "held-out evaluation mostly successful), evaluation "
-        "success (mean), episodes to success (median over the converged runs), teacher "
-        "time (correction time, mean), points kept, learning time per run and query time "
-        "per velocity call (means). Every learner receives the same correction pairs; "
-        "what it keeps is its own selection.",
+        "Per task and teacher, one row per learner and arm over the seeds: converged "
+        "(runs whose loop ended on an episode that succeeded with no correction absorbed), "
+        "solved (converged, and at least 80 % of the held-out evaluation succeeded), "
+        "evaluation success (mean), episodes to convergence (median over the converged "
+        "runs), teacher time (correction time, mean), points kept, learning time per run "
+        "and query time per velocity call (means); the plot draws the last four. Every "
+        "learner receives the same correction pairs; what it keeps is its own selection.",
         "",
     ]
     for task, groups in _by_task(runs).items():
         rows = {key: figures(rs) for key, rs in groups.items()}
-        png = _plot_comparison(task, rows, out / f"learners_{_slug(task)}.png")
-        lines += [f"### {task}", "", f"![learners on {task}]({png.name})", ""]
+        png = _plot_comparison(task, rows, out / f"learners_{_slug(task)}.png", palette)
+        lines += [f"### {task}", "", f"![what learning cost on {task}]({png.name})", ""]
         lines += ["| learner | arm | runs | " + " | ".join(heads) + " |"]
         lines += ["|---|---|---|" + "---|" * len(heads)]
         for (learner, arm), f in rows.items():
             cells = " | ".join(_cell(c, f[c]) for c, _ in COLUMNS)
             lines.append(f"| {learner} | {arm} | {f['runs']} | {cells} |")
         lines.append("")
-    return lines + interval_section(runs, out)
+    return lines + interval_section(runs, out, palette)
 
 
 #: Bootstrap resamples and seed of the report's intervals (``lmds-bench compare`` has
@@ -185,10 +203,14 @@ def _rankable(run: dict[str, Any]) -> bool:
     )
 
 
-def interval_section(runs: list[dict[str, Any]], out: Path) -> list[str]:
+def interval_section(
+    runs: list[dict[str, Any]], out: Path, palette: Palette | None = None
+) -> list[str]:
     """The ranking with 95 % stratified-bootstrap intervals (:mod:`envs.outputs.
-    leaderboard`) and two plots: ``learners_ranking.png`` (over all strata) and
-    ``learners_eval_intervals.png`` (evaluation success per stratum and learner).
+    leaderboard`) and its plots: ``learners_ranking.png`` (over all strata) and, when some
+    stratum holds several runs of a learner, ``learners_eval_intervals.png`` (evaluation
+    success per stratum and learner; with one run each its intervals would have no width
+    and the headline figure already shows the values).
 
     Runs that record no ``solved`` flag or evaluation rate are left out (and counted);
     ``[]`` when fewer than two learners remain.
@@ -199,11 +221,17 @@ def interval_section(runs: list[dict[str, Any]], out: Path) -> list[str]:
     names = learners_in(usable)
     if len(names) < 2:
         return []
+    palette = palette or Palette.of(runs)
     baseline = DEFAULT_BASELINE if DEFAULT_BASELINE in names else sorted(names)[0]
     rng = np.random.default_rng(REPORT_SEED)
     doc = compare(usable, rng=rng, baseline=baseline, reps=REPORT_REPS)
-    ranking = _plot_ranking(doc, out / "learners_ranking.png")
-    per = _plot_eval_intervals(doc, out / "learners_eval_intervals.png")
+    ranking = _plot_ranking(doc, out / "learners_ranking.png", palette)
+    most = max((e["runs"] for s in doc["per_stratum"] for e in s["learners"]), default=0)
+    per = (
+        _plot_eval_intervals(doc, out / "learners_eval_intervals.png", palette)
+        if most > 1
+        else None
+    )
     left = len(runs) - len(usable)
     versions = {str((r.get("versions") or {}).get("lmds-bench")) for r in usable}
     lines = [
@@ -211,11 +239,18 @@ def interval_section(runs: list[dict[str, Any]], out: Path) -> list[str]:
         "",
         "Strata are task / arm / teacher; runs are resampled within each stratum "
         f"(stratified percentile bootstrap, {REPORT_REPS} resamples, seed {REPORT_SEED}). "
-        "The first plot: per learner over all strata, the interquartile mean of evaluation "
+        "The plot: per learner over all strata, the interquartile mean of evaluation "
         "success over tasks x seeds, the mean evaluation success and solved rate (every "
-        f"stratum weighed the same) and the probability of improvement over `{baseline}`; "
-        "the second: evaluation success per stratum. `lmds-bench compare` prints the same with the "
-        "intervals in numbers (docs/compare.md)."
+        f"stratum weighed the same) and the probability of improvement over `{baseline}`"
+        + (
+            "; the second: evaluation success per stratum."
+            if per is not None
+            else ". **Every stratum holds one run per learner (one seed): nothing is "
+            "resampled, the intervals have no width** and say nothing about the spread "
+            "over seeds; more seeds give them one."
+        )
+        + " `lmds-bench compare` prints the same with the intervals in numbers "
+        "(docs/compare.md)."
         + (f" {left} run(s) without a solved flag or evaluation rate left out." if left else "")
         + (
             f" **The runs come from several lmds-bench versions ({', '.join(sorted(versions))})"
@@ -226,14 +261,24 @@ def interval_section(runs: list[dict[str, Any]], out: Path) -> list[str]:
         "",
         f"![ranking with intervals]({ranking.name})",
         "",
-        f"![evaluation success per stratum with intervals]({per.name})",
-        "",
     ]
+    if per is not None:
+        lines += [f"![evaluation success per stratum with intervals]({per.name})", ""]
     return lines
 
 
+def _base(label: str) -> str:
+    """A leaderboard learner label without its settings (``name{k=v}`` -> ``name``)."""
+    return label.split("{", 1)[0]
+
+
 def _interval_bars(
-    ax: Any, y: np.ndarray, figures: list[Any], color: Any, blank: list[str] | None = None
+    ax: Any,
+    y: np.ndarray,
+    figures: list[Any],
+    colors: list[Any],
+    blank: list[str] | None = None,
+    marker: str = "o",
 ) -> None:
     """Points with horizontal 95 % interval bars; where a figure is None, the text of
     ``blank`` (default "–") in the middle."""
@@ -246,21 +291,22 @@ def _interval_bars(
             f["value"],
             yi,
             xerr=[[f["value"] - f["low"]], [f["high"] - f["value"]]],
-            fmt="o",
-            color=color,
-            ms=5,
+            fmt=marker,
+            color=colors[i],
+            ms=6,
             capsize=3,
             lw=1.6,
         )
 
 
-def _plot_ranking(doc: dict[str, Any], path: Path) -> Path:
-    from envs.outputs.report_plots import _pyplot, _save
+def _plot_ranking(doc: dict[str, Any], path: Path, palette: Palette) -> Path:
+    from envs.outputs.report_plots import _pct_axis, _pyplot, _save
 
     plt = _pyplot()
     rows = [r for r in doc["learners"] if r["rank"] is not None]
     n_strata = len(doc["strata"])
     names = [r["learner"] + ("*" if r["strata"] < n_strata else "") for r in rows]
+    colors = [palette.color(_base(r["learner"])) for r in rows]
     panels = (
         ("iqm", "IQM of evaluation success"),
         ("evaluation_success", "mean evaluation success"),
@@ -268,105 +314,152 @@ def _plot_ranking(doc: dict[str, Any], path: Path) -> Path:
         ("probability_of_improvement", f"P(better than {doc['baseline']})"),
     )
     fig, axes = plt.subplots(
-        1, len(panels), figsize=(3.0 * len(panels) + 1.5, 0.45 * len(rows) + 1.6), sharey=True
+        1,
+        len(panels),
+        figsize=(3.2 * len(panels) + 1.5, 0.42 * len(rows) + 1.5),
+        sharey=True,
+        layout="constrained",
     )
     y = np.arange(len(rows))[::-1]
-    cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for k, (ax, (key, title)) in enumerate(zip(axes, panels, strict=True)):
+    for ax, (key, title) in zip(axes, panels, strict=True):
         blank = ["baseline" if r["learner"] == doc["baseline"] else "–" for r in rows]
-        _interval_bars(ax, y, [r[key] for r in rows], cycle[k % len(cycle)], blank)
+        _interval_bars(ax, y, [r[key] for r in rows], colors, blank)
         if key == "probability_of_improvement":
             ax.axvline(0.5, color="0.5", lw=0.8, ls="--")
-        ax.set_xlim(-0.04, 1.04)
-        ax.set_title(title, fontsize=9)
+        ax.set_xlim(-0.05, 1.05)
+        _pct_axis(ax)
+        ax.set_title(title, fontsize=10)
         ax.grid(axis="x", alpha=0.3)
-    axes[0].set_yticks(y, names, fontsize=8)
+    axes[0].set_yticks(y, names, fontsize=9)
     axes[0].set_ylim(-0.7, len(rows) - 0.3)
     note = "  (* missing on some strata)" if any(n.endswith("*") for n in names) else ""
-    fig.suptitle(
-        f"learners ranked by IQM, best on top: point and 95 % interval over {n_strata} "
-        f"strata{note}",
-        fontsize=10,
+    wide = any(
+        f is not None and f["high"] > f["low"] for r in rows for f in (r[k] for k, _ in panels)
     )
-    fig.tight_layout()
+    what = "point and 95 % interval" if wide else "point (one run per stratum: no interval)"
+    fig.suptitle(
+        f"learners ranked by IQM, best on top: {what} over {n_strata} strata{note}",
+        fontsize=11,
+    )
     return _save(fig, path)
 
 
-def _plot_eval_intervals(doc: dict[str, Any], path: Path) -> Path:
-    from envs.outputs.report_plots import _pyplot, _save
+def _plot_eval_intervals(doc: dict[str, Any], path: Path, palette: Palette) -> Path:
+    """Per task / teacher (and variant) a panel: per learner one point and 95 % interval
+    per arm (marker), in the report's learner order."""
+    from envs.outputs.report_plots import _grid, _pct_axis, _pyplot, _save
 
     plt = _pyplot()
-    strata = doc["per_stratum"]
-    order = [r["learner"] for r in doc["learners"]]
-    cols = min(3, len(strata))
-    nrows = -(-len(strata) // cols)
+    panels: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for s in doc["per_stratum"]:
+        label = " / ".join(p for p in (s["task"], s["teacher"], s["variant"]) if p)
+        panels[label].append(s)
+    order = learner_order(_base(e["learner"]) for s in doc["per_stratum"] for e in s["learners"])
+    labels = sorted(
+        {e["learner"] for s in doc["per_stratum"] for e in s["learners"]},
+        key=lambda n: (order.index(_base(n)), n),
+    )
+    arms = sorted({s["arm"] for s in doc["per_stratum"]})
+    nrows, ncols = _grid(len(panels))
     fig, axes = plt.subplots(
         nrows,
-        cols,
-        figsize=(3.6 * cols + 1.2, (0.35 * len(order) + 1.2) * nrows),
+        ncols,
+        figsize=(6.8 * ncols if ncols > 1 else 7.0, (0.75 + 0.3 * len(labels)) * nrows + 1.0),
         squeeze=False,
         sharey=True,
+        layout="constrained",
     )
-    y = np.arange(len(order))[::-1]
-    color = plt.rcParams["axes.prop_cycle"].by_key()["color"][0]
-    for ax, s in zip(axes.flat, strata, strict=False):
-        by = {e["learner"]: e for e in s["learners"]}
-        figs = [(by.get(n) or {}).get("evaluation_success") for n in order]
-        _interval_bars(ax, y, figs, color)
-        for yi, n in zip(y, order, strict=True):
-            e = by.get(n)
-            if e is not None and e["runs"]:
-                ax.annotate(f"n={e['runs']}", (1.03, yi), fontsize=6, va="center", color="0.4")
-        ax.set_xlim(-0.04, 1.16)
-        ax.set_title(s["label"], fontsize=8)
+    y0 = np.arange(len(labels))[::-1].astype(float)
+    step = 0.7 / max(len(arms), 1)
+    colors = [palette.color(_base(n)) for n in labels]
+    for ax, (label, strata) in zip(axes.flat, sorted(panels.items()), strict=False):
+        for s in strata:
+            j = arms.index(s["arm"])
+            by = {e["learner"]: e for e in s["learners"]}
+            figs = [(by.get(n) or {}).get("evaluation_success") for n in labels]
+            y = y0 + 0.35 - step * (j + 0.5)
+            blank = [" " for _ in labels]
+            _interval_bars(ax, y, figs, colors, blank, marker=palette.marker(s["arm"]))
+            for yi, n in zip(y, labels, strict=True):
+                e = by.get(n)
+                if e is not None and e["runs"]:
+                    ax.annotate(f"n={e['runs']}", (1.07, yi), fontsize=6.5, va="center",
+                                color="0.4")  # fmt: skip
+        ax.set_xlim(-0.05, 1.22)
+        _pct_axis(ax)
+        ax.set_title(label, fontsize=10, fontweight="bold")
         ax.grid(axis="x", alpha=0.3)
-    for ax in axes.flat[len(strata) :]:
+        ax.set_yticks(y0, labels, fontsize=9)
+        ax.set_ylim(-0.5, len(labels) - 0.5)
+        ax.set_xlabel("evaluation success (held-out episodes)", fontsize=8)
+    for ax in axes.flat[len(panels) :]:
         ax.set_visible(False)
-    for ax in axes[:, 0]:
-        ax.set_yticks(y, order, fontsize=8)
-        ax.set_ylim(-0.7, len(order) - 0.3)
-    for ax in axes[-1, :]:
-        ax.set_xlabel("evaluation success (fraction of held-out episodes)", fontsize=8)
     fig.suptitle(
-        "evaluation success per stratum: mean over the runs and 95 % interval", fontsize=10
+        "evaluation success per stratum: mean over the runs and 95 % interval", fontsize=11
     )
-    fig.tight_layout()
+    Palette(tuple(order), tuple(arms)).legend(fig, learners=False, arms="marker")
     return _save(fig, path)
 
 
-def _plot_comparison(task: str, rows: dict[tuple[str, str], dict[str, Any]], path: Path) -> Path:
-    from envs.outputs.report_plots import _arm_colors, _pyplot, _save
+#: The columns the per-task plot draws (the rates are in the headline figure).
+_COST_COLUMNS = ("teacher time", "points kept", "learning time", "query time")
+
+
+def _plot_comparison(
+    task: str, rows: dict[tuple[str, str], dict[str, Any]], path: Path, palette: Palette
+) -> Path:
+    """What learning cost on one task: teacher time, points kept, learning time and
+    query time per learner (bars) and arm (hatching), 2 x 2 panels."""
+    from envs.outputs.report_plots import _pyplot, _save, _scale
 
     plt = _pyplot()
-    learners = list(dict.fromkeys(k[0] for k in rows))
+    learners = learner_order(k[0] for k in rows)
     arms = sorted({k[1] for k in rows})
-    colors = _arm_colors(arms)
-    fig, axes = plt.subplots(1, len(COLUMNS), figsize=(2.3 * len(COLUMNS) + 1, 3.6))
-    width = 0.8 / max(len(arms), 1)
-    x = np.arange(len(learners))
-    for ax, (name, unit) in zip(axes, COLUMNS, strict=True):
+    units = dict(COLUMNS)
+    fig, axes = plt.subplots(
+        2,
+        2,
+        figsize=(10.0, 1.4 + 0.42 * len(learners) * 2),
+        sharey=True,
+        layout="constrained",
+    )
+    band = 0.82 / max(len(arms), 1)
+    y0 = np.arange(len(learners))[::-1].astype(float)
+    for ax, name in zip(axes.flat, _COST_COLUMNS, strict=True):
+        values = []
         for j, arm in enumerate(arms):
-            vals = [rows.get((n, arm), {}).get(name) for n in learners]
-            y = np.array([np.nan if v is None else v for v in vals], dtype=float)
-            ax.bar(
-                x - 0.4 + width * (j + 0.5), np.nan_to_num(y), width, color=colors[arm], label=arm
-            )
-        ax.set_xticks(x, learners, rotation=45, ha="right", fontsize=8)
-        ax.set_title(f"{name} [{unit}]" if unit else name, fontsize=9)
-        if name in ("learning time", "query time"):
-            positive = any(
-                (v := rows.get((n, a), {}).get(name)) is not None and v > 0
-                for n in learners
-                for a in arms
-            )
-            if positive:
-                ax.set_yscale("log")
-        if name in ("loop converged", "solved", "eval. success"):
-            ax.set_ylim(0, 1.05)
-        ax.grid(axis="y", alpha=0.3)
-    axes[0].legend(fontsize=7)
-    fig.suptitle(f"{task}: learners compared", fontsize=10)
-    fig.tight_layout()
+            y = y0 + 0.41 - band * (j + 0.5)
+            for k, learner in enumerate(learners):
+                v = rows.get((learner, arm), {}).get(name)
+                if v is None:
+                    continue
+                values.append(v)
+                hatch = palette.hatch(arm)
+                ax.barh(y[k], v, band * 0.92, color=palette.color(learner), hatch=hatch,
+                        edgecolor="0.15" if hatch else "white",
+                        linewidth=0.4 if hatch else 0.0)  # fmt: skip
+                ax.text(v, y[k], f" {_cell(name, v)}", va="center", fontsize=7)
+        # points and times of different learners span decades: a log axis then
+        if _scale(ax, values, name != "teacher time", axis="x"):
+            low = 0.0 if min(values) == 0 else min(values) / 3
+            ax.set_xlim(low, max(values) * 6)  # room for the numbers
+        elif values:
+            ax.set_xlim(0, max(max(values), 1e-9) * 1.22)
+        if not values:
+            ax.text(0.5, 0.5, "not recorded", transform=ax.transAxes, ha="center",
+                    color="0.45")  # fmt: skip
+        unit = units[name]
+        ax.set_title(f"{name} [{unit}]" if unit else name, fontsize=10)
+        ax.grid(axis="x", alpha=0.3)
+        ax.tick_params(axis="x", labelsize=8)
+        for yy in y0[1:] + 0.5:
+            ax.axhline(yy, color="0.88", lw=0.6)
+    axes[0, 0].set_yticks(y0, learners)
+    axes[0, 0].set_ylim(-0.5, len(learners) - 0.5)
+    for ax in axes[:, 0]:
+        ax.tick_params(axis="y", labelsize=9, length=0)
+    fig.suptitle(f"{task}: what learning cost (per run, mean over seeds)", fontsize=11)
+    Palette(tuple(learners), tuple(arms)).legend(fig, learners=False)
     return _save(fig, path)
 
 

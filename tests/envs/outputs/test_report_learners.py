@@ -1,4 +1,7 @@
-"""The report compares learners when the results hold several (tables and one plot per task)."""
+"""The report compares learners when the results hold several (tables and one plot per task).
+
+The runs are version 1 documents of the time learners were added: ``success`` beside
+``converged`` and ``solved``."""
 
 from __future__ import annotations
 
@@ -48,7 +51,11 @@ def test_two_learners_get_a_comparison_table_and_plot(tmp_path):
     assert "| none | wam | 2 | 50% | 0% | 75% | 2.0 | 4.5 | 0 | 0.25 | 2.0 |" in md
     png = out / "learners_reach-obstacle-v1_perfect.png"
     assert png.read_bytes()[:4] == b"\x89PNG"
-    assert "| reach-obstacle-v1 / perfect / none | wam | 2 | 1/2 |" in md  # groups apart
+    # the per-task summary is the learners' table, not repeated under every run
+    assert "Over seeds, per task, learner and arm: the tables of *Learners compared*" in md
+    assert "Per task, teacher and arm (over seeds)" not in md
+    # the glance table: one column per learner
+    assert "| reach-obstacle-v1 / perfect | wam | **2/2** · 100% | 0/2 · 75% |" in md
 
 
 def test_one_learner_gets_no_comparison(tmp_path):
@@ -57,7 +64,7 @@ def test_one_learner_gets_no_comparison(tmp_path):
     (res / "a.json").write_text(json.dumps(_run("gpmds", "wam", 0, True, 40)))
     md = make_report(res, tmp_path / "out").read_text()
     assert "Learners compared" not in md
-    assert "| reach-obstacle-v1 / perfect | wam | 1 | 1/1 |" in md
+    assert "| reach-obstacle-v1 / perfect | wam | 1 | 1/1 | 1/1 |" in md
 
 
 def _lasa(learner: str, success: float) -> dict:

@@ -1,4 +1,4 @@
-"""Report tables name the teacher; the learning-curve figure leaves out constant rows."""
+"""Report tables name the teacher; the learning curves leave out constant quantities."""
 
 from __future__ import annotations
 
@@ -54,8 +54,13 @@ def test_learning_curves_leave_out_rows_constant_everywhere(tmp_path):
     res.mkdir()
     (res / "a.json").write_text(json.dumps(_doc("kuka", "perfect", 0, 0.001)))
     out = tmp_path / "out"
-    make_report(res, out)
-    assert (out / "learning_curves.png").read_bytes()[:4] == b"\x89PNG"
+    md = make_report(res, out).read_text()
+    assert (out / "learning_tracking_error.png").read_bytes()[:4] == b"\x89PNG"
+    # points kept and the correction time are constant: said, not drawn
+    assert not (out / "learning_points.png").exists()
+    assert not (out / "learning_teacher_time.png").exists()
+    assert "points kept after the episode: 7 in every training episode of every run" in md
+    assert "correction time in the episode [s]: 0 in every training episode" in md
     assert _constant([7.0, 7.0]) and _constant([0.0]) and not _constant([0.0, 1e-6])
     assert not _constant([])
 
