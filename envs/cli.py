@@ -366,9 +366,11 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
         help="a markdown report with PNG plots from JSON results",
         description=(
             "Read every *.json result under RESULTS_DIR (from `lasa --json`, `run --json`, "
-            "`suite --json`/`--out`) and write report.md with PNG plots: success per task and "
-            "arm, episodes to success, learning curves (tracking error, points kept), and the "
-            "LASA table. Files that are not results are listed as skipped."
+            "`suite`/`sweep` stores) and write report.md with PNG plots: per task the solved "
+            "rate and evaluation success of each learner and arm, episodes to convergence, "
+            "learning curves (points kept, tracking error, teacher time), the learners compared "
+            "with a ranking with intervals, and the LASA tables. Files that are not results "
+            "are listed as skipped."
         ),
     )
     p.add_argument("results_dir", metavar="RESULTS_DIR", help="folder with JSON results")

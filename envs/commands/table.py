@@ -93,11 +93,11 @@ def _lasa(key: str, scale: float = 1.0) -> Callable[[_Group], Any]:
 RUN_METRICS: dict[str, tuple[str, Callable[[_Group], Any], str]] = {
     "runs": ("runs", lambda g: len(g.ok), "d"),
     "failed": ("failed", lambda g: len(g.records) - len(g.ok), "d"),
-    "converged": ("loop converged", _fig("loop converged"), ".0%"),
+    "converged": ("loop converged", _fig("converged"), ".0%"),
     "solved": ("solved", _fig("solved"), ".0%"),
     "eval_success": ("eval. success", _fig("eval. success"), ".0%"),
     "eval_passed": ("eval. passed", _eval_passed, "s"),
-    "episodes": ("episodes to success (median)", _fig("episodes to success"), ".1f"),
+    "episodes": ("episodes to convergence (median)", _fig("episodes to convergence"), ".1f"),
     "episodes_mean": ("episodes to convergence (mean)", _mean("episodes_to_convergence"), ".1f"),
     "teacher_time": ("teacher time [s]", _fig("teacher time"), ".1f"),
     "points": ("points kept", _fig("points kept"), ".0f"),

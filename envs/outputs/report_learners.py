@@ -110,8 +110,6 @@ def figures(rs: list[dict[str, Any]]) -> dict[str, Any]:
         "learning time": _mean([_learn_s(r) for r in rs]),
         "query time": _mean([_query_us(r) for r in rs]),
     }
-    out["loop converged"] = out["converged"]
-    out["episodes to success"] = out["episodes to convergence"]
     return out
 
 
