@@ -168,3 +168,23 @@ def test_bad_perturbations_fail_before_running_and_write_nothing(tmp_path, capsy
     assert len(err) == 1 and err[0].startswith(f"lmds-bench {argv[0]}: error: ")
     assert message in err[0]
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_sweep_job_with_a_profile_runs_it():
+    from envs.sweep.job import execute
+    from envs.sweep.spec import plan, spec_from_dict
+
+    doc = {
+        "tasks": ["reach-obstacle-v1"],
+        "arms": ["wam"],
+        "teachers": ["none"],
+        "seeds": [0],
+        "overrides": {**EVAL, "max_episodes": 1},
+        "perturb": "push",
+        "perturb_scale": "2",
+    }
+    (job,) = plan(spec_from_dict(doc))
+    result = execute(job.to_dict())
+    assert result["perturbation"]["profile"] == "push-v1"
+    assert [p["scale"] for p in result["perturbed"]] == [2.0]
+    assert result["perturbation"]["settings"] == job.perturb_settings
