@@ -118,11 +118,11 @@ def parse_scales(value: str | float | Sequence[Any] | None) -> tuple[float, ...]
     out: list[float] = []
     for item in items:
         try:
-            if isinstance(item, bool):
-                raise ValueError
-            s = float(item)
+            s = math.nan if isinstance(item, bool) else float(item)
         except (TypeError, ValueError):
-            raise ConfigError(f"perturbation scale {item!r} is not a number") from None
+            s = math.nan
+        if isinstance(item, bool) or (math.isnan(s) and str(item).strip().lower() != "nan"):
+            raise ConfigError(f"perturbation scale {item!r} is not a number")
         if not (math.isfinite(s) and s > 0):
             raise ConfigError(f"perturbation scales must be finite and > 0, got {item!r}")
         if s in out:
