@@ -257,13 +257,12 @@ def _cmd_list(args: argparse.Namespace) -> int:
             for key in config_keys(cls.config_class):
                 print(f"    {key}")
     print(f"teachers: {', '.join(PROFILES)}")
+    from envs.perturb.registry import catalogue
     from lmds.learners import format_catalogue
 
     print("learners (--learner NAME, --learner-set KEY=VALUE):")
     for line in format_catalogue().splitlines():
         print(f"  {line}")
-    from envs.perturb.registry import catalogue
-
     print(catalogue())
     return 0
 
