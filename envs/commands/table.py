@@ -444,7 +444,7 @@ def add_table(sub: argparse._SubParsersAction) -> None:
         description=(
             "One row per group (--group) of the records selected (--where, --seeds) under the "
             "STORE folders, one column per --metric, with the report's definitions (solved: "
-            "converged and >= 80 %% of the held-out evaluation passed; error/timeout runs count "
+            "converged and >= 80 % of the held-out evaluation passed; error/timeout runs count "
             "in 'failed' only)."
         ),
         epilog=(

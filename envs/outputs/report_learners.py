@@ -1,22 +1,19 @@
 """The report's learner comparison: tables and plots when the results hold several learners.
 
-Task runs (``lmds-bench run/suite/sweep --learner(s)``) record ``learner`` (a run without
-it is ``gpmds``, the only learner before learners could be chosen). When the runs hold
-more than one learner, :func:`comparison_section` writes, per task and teacher, one table
-with a row per (learner, arm) over the seeds, and one plot of what the learning cost
+Task runs record ``learner`` (a run without it is ``gpmds``). When the runs hold more than
+one learner, :func:`comparison_section` writes, per task and teacher, one table with a
+row per (learner, arm) over the seeds, and one plot of what the learning cost
 (``learners_<task>.png``: teacher time, points kept, learning time, query time). The
-columns: converged (the fraction of runs whose loop ended on an episode that succeeded
-with no correction absorbed: ``envs.teaching.loop.converged_episode``), solved
-(converged and at least 80 % of the held-out evaluation succeeded; a learner that keeps
-nothing, such as ``none``, converges on an episode the teacher saved, since its
-corrections change nothing: read it with ``solved``), evaluation success, episodes to
-convergence, teacher time (the teacher's correction time), points kept, learning time
-per run (``timings.learning_s``) and query time (``timings.query_s / timings.queries``,
-one velocity call). Then the ranking with 95 % intervals (:func:`interval_section`).
+columns: converged (the loop ended on an episode that succeeded with no correction
+absorbed: ``envs.teaching.loop.converged_episode``), solved (converged and at least 80 %
+of the held-out evaluation succeeded; ``none`` converges on an episode the teacher saved,
+since its corrections change nothing: read it with ``solved``), evaluation success,
+episodes to convergence, teacher time, points kept, learning time per run
+(``timings.learning_s``) and query time (``timings.query_s / timings.queries``). Then the
+ranking with 95 % intervals (:func:`interval_section`).
 
-LASA documents (``lmds-bench lasa --json``, ``benchmarks/lasa_learners.py --json``) hold a
-summary per method; :func:`lasa_learner_rows` gathers one row per learner over all of
-them (the linear baseline once).
+LASA documents (``lmds-bench lasa --json``) hold a summary per method;
+:func:`lasa_learner_rows` gathers one row per learner over all of them (linear once).
 """
 
 from __future__ import annotations

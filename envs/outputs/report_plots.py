@@ -1,9 +1,8 @@
 """The report's PNG plots (matplotlib, Agg backend), written through a temporary name.
 
-Every figure of task runs draws one panel per task (``task / teacher``) in a grid of at
-most three columns, sized for a laptop screen at 100 % (about 1600 x 1000 px for six
-tasks and seven learners). Learners are told apart by colour, the same in every figure
-(:class:`Palette`, one legend per figure), arms by hatching (bars) or marker (points).
+Task-run figures: one panel per ``task / teacher`` in a grid of at most three columns,
+about 1600 x 1000 px for six tasks and seven learners; learners differ by colour, the same
+in every figure (:class:`Palette`, one legend), arms by hatching (bars) or marker (points).
 """
 
 from __future__ import annotations

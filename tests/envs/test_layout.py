@@ -25,6 +25,7 @@ _PENDING_CLASSES = {"RerunHook": 326, "GPMDS": 308}
 LAYERS = (
     "envs.robot",
     "envs.tasks",
+    "envs.perturb",
     "envs.teaching",
     "envs.outputs",
     "envs.sweep",

@@ -23,7 +23,8 @@ Re-derived when the config nested its GP-MDS and teacher settings (``config.gpmd
 form; every other field, and every setting's value, is the same to the bit (the
 lasa-arm-v1 run's ``gpmds`` holds the planar model's values, formerly ``lasa_*``). And
 again for the result format's version 2 (``envs.teaching.result``): the documents before,
-upgraded by ``upgrade()``, equal the new ones exactly.
+upgraded by ``upgrade()``, equal the new ones exactly; the same for version 3 (a clean
+run's ``perturbation`` is null and its ``perturbed`` empty).
 """
 
 from __future__ import annotations
