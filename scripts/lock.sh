@@ -6,7 +6,7 @@
 #   bash scripts/lock.sh --upgrade-package mujoco # move one package (repeatable)
 # Extra arguments go to `uv pip compile`. uv comes from PyPI into a tools environment
 # outside the checkout (TOOLS_VENV, default ~/.cache/lmds-bench/tools-venv), or set UV.
-# After any change of pins: re-measure the README's figures and the regression
+# After any change of pins: re-measure the figures of docs/results.md and the regression
 # thresholds (docs/versions.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."

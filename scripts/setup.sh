@@ -4,7 +4,7 @@
 #   bash scripts/setup.sh '.[dev]'   # the same (the lock includes the test and lint tools)
 #   bash scripts/setup.sh --latest   # the newest versions pyproject.toml allows instead
 #   LMDS_BENCH_DEPS=latest bash scripts/setup.sh '.[dev]'   # the same switch
-# The lock is what the README's figures and the regression thresholds were measured
+# The lock is what the figures of docs/results.md and the regression thresholds were measured
 # with (docs/versions.md); with the lock, packages it does not list are removed from
 # an existing .venv, so the environment is exactly the lock.
 # PYTHON picks the interpreter that creates the environment (default python3);

@@ -110,7 +110,7 @@ def test_the_shipped_lock_pins_every_dependency_for_each_supported_python():
             provenance.normalize(r.name) for r in reqs if r.marker is None or r.marker.evaluate(env)
         }
         assert wanted <= set(pins), (py, sorted(wanted - set(pins)))
-    # The set the README's figures and the thresholds were measured with.
+    # The set the figures of docs/results.md and the thresholds were measured with.
     measured = provenance.locked_versions(text, python=provenance.MEASURED_PYTHON, system=linux)
     assert {k: measured[k] for k in ("mujoco", "dm-control", "rerun-sdk", "numpy", "mink")} == {
         "mujoco": "4.0.1",
