@@ -22,6 +22,7 @@ __all__ = [
     "make_hook",
     "non_negative_int",
     "parse_sets",
+    "perturb_spec_fields",
     "perturbation_of",
     "positive_int",
     "summary_line",
@@ -338,3 +339,16 @@ def write_outputs(
         if record is not None:
             record(rerun_path)
         eprint(f"wrote {rerun_path}")
+
+
+def perturb_spec_fields(args: argparse.Namespace) -> dict[str, Any]:
+    """The spec's ``perturb``, ``perturb_scale`` and ``perturb_settings`` from
+    ``--perturb``, ``--perturb-scale`` and ``--perturb-set``; ``{}`` without a profile."""
+    chosen = perturbation_of(args)
+    if not chosen:
+        return {}
+    return {
+        "perturb": chosen["perturb"],
+        "perturb_scale": tuple(chosen["perturb_scales"]),
+        "perturb_settings": chosen["perturb_settings"],
+    }

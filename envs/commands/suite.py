@@ -12,7 +12,7 @@ from envs.commands.common import (
     collect_overrides,
     learners_of,
     make_hook,
-    perturbation_of,
+    perturb_spec_fields,
 )
 from envs.commands.sweep import RUN_OPTIONS_EPILOG, add_run_options, execute_spec
 from envs.robot.arms import arm_names
@@ -67,7 +67,7 @@ def cmd_suite(args: argparse.Namespace) -> int:
         teachers=tuple(t for t in args.teachers.split(",") if t),
         overrides=overrides,
         **_learner_fields(args),
-        **_perturb_fields(args),
+        **perturb_spec_fields(args),
     )
     hook = make_hook(args.rerun)
     status = execute_spec(args, spec, hook=hook)
@@ -76,19 +76,6 @@ def cmd_suite(args: argparse.Namespace) -> int:
 
         eprint(f"wrote {args.rerun}")
     return status
-
-
-def _perturb_fields(args: argparse.Namespace) -> dict[str, Any]:
-    """The spec's ``perturb``, ``perturb_scale`` and ``perturb_settings`` from
-    ``--perturb``, ``--perturb-scale`` and ``--perturb-set``; ``{}`` without a profile."""
-    chosen = perturbation_of(args)
-    if not chosen:
-        return {}
-    return {
-        "perturb": chosen["perturb"],
-        "perturb_scale": tuple(chosen["perturb_scales"]),
-        "perturb_settings": chosen["perturb_settings"],
-    }
 
 
 def _learner_fields(args: argparse.Namespace) -> dict[str, Any]:

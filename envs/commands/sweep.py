@@ -8,7 +8,14 @@ import shlex
 import signal
 from typing import Any
 
-from envs.commands.common import add_learner_options, eprint, learners_of, parse_sets
+from envs.commands.common import (
+    add_learner_options,
+    add_perturb_options,
+    eprint,
+    learners_of,
+    parse_sets,
+    perturb_spec_fields,
+)
 from envs.sweep.claims import DEFAULT_STALE_S, MIN_STALE_S
 
 __all__ = ["RUN_OPTIONS_EPILOG", "add_run_options", "add_sweep", "cmd_sweep", "execute_spec"]
@@ -99,6 +106,7 @@ def add_sweep(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("spec", metavar="SPEC", help="a .toml or .json spec file")
     add_learner_options(p, several=True)
+    add_perturb_options(p)
     add_run_options(p, None)
     p.set_defaults(func=cmd_sweep)
 
@@ -114,6 +122,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             learners=tuple(names),
             learner_settings={n: {**spec.learner_settings.get(n, {}), **settings} for n in names},
         )
+    perturb = perturb_spec_fields(args)
+    if perturb:  # --perturb replaces the spec's perturbation
+        spec = dataclasses.replace(spec, **perturb)
     if args.out is None:
         args.out = f"results/sweeps/{spec.name}"
     return execute_spec(args, spec)

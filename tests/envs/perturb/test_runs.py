@@ -188,3 +188,15 @@ def test_a_sweep_job_with_a_profile_runs_it():
     assert result["perturbation"]["profile"] == "push-v1"
     assert [p["scale"] for p in result["perturbed"]] == [2.0]
     assert result["perturbation"]["settings"] == job.perturb_settings
+
+
+def test_sweep_takes_the_perturbation_options(tmp_path, capsys):
+    spec = tmp_path / "spec.toml"
+    spec.write_text('tasks = ["reach-obstacle-v1"]\narms = ["wam"]\nseeds = "0"\n')
+    out = tmp_path / "store"
+    with pytest.raises(SystemExit) as exc:
+        main(["sweep", str(spec), "--perturb", "lift", "--out", str(out)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "does not apply to reach-obstacle-v1" in err[0]
+    assert not out.exists()
