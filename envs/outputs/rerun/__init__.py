@@ -27,6 +27,9 @@ Entity paths of a task recording (all positions in the world frame, SI units)::
     world/ee                                end-effector point, every k-th step
     world/contact_force                     polish-v2: the contact force as an arrow, every
                                             k-th step
+    world/perturbation/force                a perturbation's external force: an arrow ending
+                                            at the end effector, 1 mm per N, while it acts
+    world/perturbation/target               the target after a jump (perturbed episodes)
     world/paths/<phase>/episode_NNNN        end-effector path of an episode, one strip per
                                             stretch, blue where LMDS drove, orange where the
                                             teacher did

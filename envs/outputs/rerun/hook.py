@@ -21,6 +21,7 @@ from envs.outputs.rerun.blueprint import task_blueprint
 from envs.outputs.rerun.field import FieldLogger, field_skipped
 from envs.outputs.rerun.framing import frame_task
 from envs.outputs.rerun.geometry import SceneGeometry, arm_base, log_scene
+from envs.outputs.rerun.perturb import log_force, log_target
 from envs.outputs.rerun.recording import (
     LMDS_COLOR,
     MARKDOWN,
@@ -111,6 +112,7 @@ class RerunHook:
         self._field = FieldLogger(self.field_grid, self.streamlines, self.max_spheres, slice_axis)
         self._t_offset = 0.0
         self._t_last = 0.0
+        self._ee_last = np.zeros(3)
         self._global_step = 0
         self._episode = 0
         self._phase = "train"
@@ -213,8 +215,19 @@ class RerunHook:
         self._t_offset = self._t_last
         self._reset_episode()
 
+    def perturbation(self, episode: int, time: float, force: np.ndarray) -> None:
+        """Draw the external force as an arrow at the end effector while it acts."""
+        self._set_time(self._t_offset + float(time))
+        log_force(self.rec, self._ee_last, force)
+
+    def target_moved(self, episode: int, time: float, target: np.ndarray) -> None:
+        """Draw the target where it jumped."""
+        self._set_time(self._t_offset + float(time))
+        log_target(self.rec, target)
+
     def step(self, record: StepRecord, data: mujoco.MjData) -> None:
         """Keep every ``every``-th step (and every teacher take-over and release)."""
+        self._ee_last = record.ee_position
         t = self._t_offset + record.time
         self._t_last = t
         self._global_step += 1
