@@ -21,7 +21,7 @@ from envs.outputs.rerun.blueprint import task_blueprint
 from envs.outputs.rerun.field import FieldLogger, field_skipped
 from envs.outputs.rerun.framing import frame_task
 from envs.outputs.rerun.geometry import SceneGeometry, arm_base, log_scene
-from envs.outputs.rerun.perturb import log_force, log_target
+from envs.outputs.rerun.perturb import PerturbationDrawing
 from envs.outputs.rerun.recording import (
     LMDS_COLOR,
     MARKDOWN,
@@ -44,7 +44,7 @@ if TYPE_CHECKING:
 __all__ = ["RerunHook"]
 
 
-class RerunHook:
+class RerunHook(PerturbationDrawing):
     """A :class:`envs.teaching.hooks.RunHook` that writes a rerun recording of a task run.
 
     Every method of the protocol logs what it receives; :meth:`run_end` (or :meth:`close`)
@@ -214,16 +214,6 @@ class RerunHook:
         self._phase = str(phase)
         self._t_offset = self._t_last
         self._reset_episode()
-
-    def perturbation(self, episode: int, time: float, force: np.ndarray) -> None:
-        """Draw the external force as an arrow at the end effector while it acts."""
-        self._set_time(self._t_offset + float(time))
-        log_force(self.rec, self._ee_last, force)
-
-    def target_moved(self, episode: int, time: float, target: np.ndarray) -> None:
-        """Draw the target where it jumped."""
-        self._set_time(self._t_offset + float(time))
-        log_target(self.rec, target)
 
     def step(self, record: StepRecord, data: mujoco.MjData) -> None:
         """Keep every ``every``-th step (and every teacher take-over and release)."""

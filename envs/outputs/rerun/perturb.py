@@ -13,11 +13,12 @@ Entities:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-__all__ = ["ARROW_M_PER_N", "log_force", "log_target"]
+__all__ = ["ARROW_M_PER_N", "PerturbationDrawing", "log_force", "log_target"]
 
 ARROW_M_PER_N = 1e-3
 """Length of the force arrow per newton of force [m/N] (a 40 N push: 4 cm)."""
@@ -60,3 +61,25 @@ def log_target(rec: Any, target: np.ndarray) -> None:
             labels=["target (moved)"],
         ),
     )
+
+
+class PerturbationDrawing:
+    """The :class:`envs.teaching.hooks.RunHook` callbacks of perturbed episodes, drawing
+    them; mixed into :class:`envs.outputs.rerun.hook.RerunHook`, whose ``rec``,
+    ``_set_time``, ``_t_offset`` (the episode's start on the run's clock) and ``_ee_last``
+    (the last step's end-effector position) they use."""
+
+    rec: Any
+    _t_offset: float
+    _ee_last: np.ndarray
+    _set_time: Callable[[float], None]
+
+    def perturbation(self, episode: int, time: float, force: np.ndarray) -> None:
+        """Draw the external force (3,) [N] as an arrow at the end effector while it acts."""
+        self._set_time(self._t_offset + float(time))
+        log_force(self.rec, self._ee_last, force)
+
+    def target_moved(self, episode: int, time: float, target: np.ndarray) -> None:
+        """Draw the target (3,) [m] where it jumped."""
+        self._set_time(self._t_offset + float(time))
+        log_target(self.rec, target)
