@@ -16,6 +16,7 @@ import numpy as np
 from scipy.linalg import solve_triangular
 from scipy.optimize import minimize
 
+from lmds._mixture import em_mixture
 from lmds.exceptions import LearnerLoadError, LPVDSFitError
 
 #: Weight of the pairs whose direction V already decreases along in J(P) (ds-opt's w).
@@ -101,45 +102,10 @@ def fit_gmm(
     EM can fail on degenerate data (a singular covariance): then fewer components are
     tried, down to the closed-form single Gaussian.
     """
-    try:
-        import gmr  # noqa: F401  (checked here, used in _em)
-    except ImportError as exc:  # a dependency, but absent after `pip install --no-deps`
-        raise LearnerLoadError(
-            "fit_lpvds needs the 'gmr' package (PyPI gmr>=2.0,<3): pip install gmr"
-        ) from exc
     d = E.shape[1]
-    fitted = None
-    for k in range(K, 1, -1):
-        fitted = _em(E, k, seed, n_iter)
-        if fitted is not None:
-            break
-    if fitted is None:
-        priors = np.ones(1)
-        means = E.mean(axis=0, keepdims=True)
-        covs = np.cov(E.T, bias=True).reshape(1, d, d)
-    else:
-        priors, means, covs = fitted
+    priors, means, covs = em_mixture(E, K, seed, n_iter, "fit_lpvds")
     covs = 0.5 * (covs + np.swapaxes(covs, 1, 2)) + reg * np.eye(d)[None]
     return priors, means, covs
-
-
-def _em(E: np.ndarray, k: int, seed: int, n_iter: int) -> tuple[np.ndarray, ...] | None:
-    from gmr import GMM
-
-    gmm = GMM(n_components=k, random_state=np.random.RandomState(seed))
-    try:
-        with np.errstate(all="ignore"):
-            gmm.from_samples(
-                E, n_iter=n_iter, init_params="kmeans++", oracle_approximating_shrinkage=True
-            )
-    except (ValueError, np.linalg.LinAlgError):
-        return None
-    priors, means, covs = gmm.priors, gmm.means, gmm.covariances
-    ok = np.isfinite(priors) & np.isfinite(means).all(1) & np.isfinite(covs).all((1, 2))
-    ok &= priors > 0
-    if not ok.any():
-        return None
-    return priors[ok] / priors[ok].sum(), means[ok], covs[ok]
 
 
 def gamma(X: np.ndarray, priors: np.ndarray, means: np.ndarray, covs: np.ndarray) -> np.ndarray:

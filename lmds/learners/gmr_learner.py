@@ -25,10 +25,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from lmds._mixture import em_mixture
 from lmds._model import OnOriginal
 from lmds._validation import as_point, as_points, positive_scalar
 from lmds.dynamics import DynamicalSystem
-from lmds.exceptions import InvalidInputError, LearnerLoadError
+from lmds.exceptions import InvalidInputError
 
 
 class GMRLearner(OnOriginal):
@@ -100,30 +101,10 @@ class GMRLearner(OnOriginal):
         return len(X)
 
     def _fit(self) -> None:
-        try:
-            import gmr  # noqa: F401  (checked here, used in _em)
-        except ImportError as exc:  # a dependency, but absent after `pip install --no-deps`
-            raise LearnerLoadError(
-                "the gmr learner needs the 'gmr' package (PyPI gmr>=2.0,<3): pip install gmr"
-            ) from exc
-
         Z = self._Z
         d = self._dim
-        n = len(Z)
         K = min(self._K, len(np.unique(Z, axis=0)))
-        fitted = None
-        for k in range(K, 1, -1) if n >= 3 else ():  # EM can fail on degenerate data:
-            fitted = self._em(Z, k)  # then fewer components, down to the closed form
-            if fitted is not None:
-                break
-        if fitted is None:
-            priors = np.ones(1)
-            means = Z.mean(axis=0, keepdims=True)
-            covs = np.cov(Z.T, bias=True).reshape(1, 2 * d, 2 * d) if n > 1 else None
-            if covs is None:
-                covs = np.zeros((1, 2 * d, 2 * d))
-        else:
-            priors, means, covs = fitted
+        priors, means, covs = em_mixture(Z, K, self._seed, self._n_iter, "the gmr learner")
         covs = covs + self._reg * np.eye(2 * d)[None]
         Sxx, Svx = covs[:, :d, :d], covs[:, d:, :d]
         Lxx = np.linalg.cholesky(Sxx)
@@ -137,28 +118,6 @@ class GMRLearner(OnOriginal):
         self._logw = np.log(priors) - np.log(np.diagonal(Lxx, axis1=1, axis2=2)).sum(1)
         self._logw -= 0.5 * d * np.log(2 * np.pi)
         self._fitted = True
-
-    def _em(self, Z: np.ndarray, k: int) -> tuple[np.ndarray, ...] | None:
-        """EM with ``k`` components; None if it fails or leaves no finite component."""
-        from gmr import GMM
-
-        gmm = GMM(n_components=k, random_state=np.random.RandomState(self._seed))
-        try:
-            with np.errstate(all="ignore"):
-                gmm.from_samples(
-                    Z,
-                    n_iter=self._n_iter,
-                    init_params="kmeans++",
-                    oracle_approximating_shrinkage=True,
-                )
-        except (ValueError, np.linalg.LinAlgError):  # NaN from a singular covariance
-            return None
-        priors, means, covs = gmm.priors, gmm.means, gmm.covariances
-        ok = np.isfinite(priors) & np.isfinite(means).all(1) & np.isfinite(covs).all((1, 2))
-        ok &= priors > 0
-        if not ok.any():
-            return None
-        return priors[ok] / priors[ok].sum(), means[ok], covs[ok]
 
     def _predict(self, X: np.ndarray) -> np.ndarray:
         E = X[:, None, :] - self._mx[None]  # (N, K, d)
