@@ -7,10 +7,12 @@ common (``dim``, ``attractor``, ``original``, the check of training pairs).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from lmds._gp import IncrementalGP
-from lmds._validation import as_points
+from lmds._validation import as_point, as_points
 from lmds.dynamics import DynamicalSystem
 from lmds.exceptions import InvalidInputError
 
@@ -79,3 +81,82 @@ class OnOriginalWithGP(OnOriginal):
     def identity_radius(self) -> float:
         """The model is f exactly within this distance [u] of the attractor."""
         return self._r_id
+
+
+class OnOriginalRefitted(OnOriginal):
+    """An :class:`OnOriginal` learner that stores every pair away from x* and re-fits a
+    whole dynamical system on all of them after each ``add_demonstration`` (SEDS, LPV-DS):
+    the batch re-learning LMDS is compared with. Before the first fit it answers f.
+
+    Subclasses call :meth:`_init_pairs`, set ``_attractor_tol`` (pairs with
+    ``|x - x*|`` at or below it [u] are dropped) and implement :meth:`_fit`, which sets
+    ``_model`` and ``_info`` from ``_X`` and ``_V`` (or leaves them while there are too
+    few pairs).
+    """
+
+    _attractor_tol: float
+    _model: Any
+    _info: Any
+
+    def _init_pairs(self) -> None:
+        self._X = np.empty((0, self._dim))
+        self._V = np.empty((0, self._dim))
+        self._model = None
+        self._info = None
+
+    def _fit(self) -> None:  # pragma: no cover - every subclass has its own
+        raise NotImplementedError
+
+    @property
+    def n_points(self) -> int:
+        """Number of pairs kept (every pair seen, less those at the attractor)."""
+        return len(self._X)
+
+    @property
+    def model(self) -> Any:
+        """The current fit (an :class:`lmds.DynamicalSystem`), or None before the first."""
+        return self._model
+
+    @property
+    def fit_info(self) -> Any:
+        """What the last fit did (iterations, objective, wall time, ...), or None."""
+        return self._info
+
+    @property
+    def n_components(self) -> int:
+        """Components of the current fit (0 before the first)."""
+        return 0 if self._model is None else self._model.n_components
+
+    def add_demonstration(self, X: np.ndarray, Xdot: np.ndarray) -> int:
+        """Keep the pairs farther than ``_attractor_tol`` from x* and re-fit on every pair
+        kept so far.
+
+        Args:
+            X: positions, shape (N, d) [u].
+            Xdot: velocities, shape (N, d) [u/s].
+
+        Returns:
+            The number of pairs kept.
+        """
+        X, Xdot = self._check_pairs(X, Xdot)
+        keep = np.linalg.norm(X - self.attractor, axis=1) > self._attractor_tol
+        if not keep.any():
+            return 0
+        self._X = np.concatenate([self._X, X[keep]])
+        self._V = np.concatenate([self._V, Xdot[keep]])
+        self._fit()
+        return int(keep.sum())
+
+    def velocity(self, x: np.ndarray) -> np.ndarray:
+        """The fit's velocity, shape (d,) [u/s] (f's before a fit), at x, shape (d,) [u]."""
+        x = as_point(x, self._dim)
+        if self._model is None:
+            return self._f._velocity(x)
+        return self._model._velocity(x)
+
+    def velocity_batch(self, X: np.ndarray) -> np.ndarray:
+        """The fit's velocities, shape (N, d) [u/s], at positions X, shape (N, d) [u]."""
+        X = as_points(X, self._dim)
+        if self._model is None:
+            return self._f._velocity_batch(X)
+        return self._model._velocity_batch(X)

@@ -27,14 +27,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from lmds._model import OnOriginal
-from lmds._validation import as_point, as_points, positive_scalar
+from lmds._model import OnOriginalRefitted
+from lmds._validation import positive_scalar
 from lmds.dynamics import DynamicalSystem
 from lmds.exceptions import InvalidInputError
-from lmds.lpvds import LPVDS, SOLVERS, FitInfo, fit_lpvds
+from lmds.lpvds import SOLVERS, fit_lpvds
 
 
-class LPVDSLearner(OnOriginal):
+class LPVDSLearner(OnOriginalRefitted):
     """xdot = LPV-DS(x), re-fitted on every valid pair seen after each ``add_demonstration``.
 
     Args:
@@ -91,55 +91,11 @@ class LPVDSLearner(OnOriginal):
         self._reg = positive_scalar(reg_covar, "reg_covar")
         self._n_iter = int(n_iter)
         self._max_gmm = int(max_gmm_points)
-        self._r0 = positive_scalar(
+        self._attractor_tol = positive_scalar(
             min_attractor_distance, "min_attractor_distance", allow_zero=True
         )
         self._solver = solver
-        self._X = np.empty((0, self._dim))
-        self._V = np.empty((0, self._dim))
-        self._model: LPVDS | None = None
-        self._info: FitInfo | None = None
-
-    @property
-    def n_points(self) -> int:
-        """Number of pairs stored (every valid pair seen)."""
-        return len(self._X)
-
-    @property
-    def n_components(self) -> int:
-        """Number of components of the current fit (0 before there is one)."""
-        return 0 if self._model is None else self._model.n_components
-
-    @property
-    def model(self) -> LPVDS | None:
-        """The fitted system (None before there is one)."""
-        return self._model
-
-    @property
-    def fit_info(self) -> FitInfo | None:
-        """What the last fit did (None before there is one)."""
-        return self._info
-
-    def add_demonstration(self, X: np.ndarray, Xdot: np.ndarray) -> int:
-        """Store the valid pairs and re-fit the LPV-DS on every pair seen so far.
-
-        Args:
-            X: positions, shape (N, d) [u].
-            Xdot: velocities, shape (N, d) [u/s].
-
-        Returns:
-            The number of pairs stored: those farther than ``min_attractor_distance``
-            from x*.
-        """
-        X, Xdot = self._check_pairs(X, Xdot)
-        keep = np.linalg.norm(X - self.attractor, axis=1) > self._r0
-        X, Xdot = X[keep], Xdot[keep]
-        if len(X) == 0:
-            return 0
-        self._X = np.concatenate([self._X, X])
-        self._V = np.concatenate([self._V, Xdot])
-        self._fit()
-        return len(X)
+        self._init_pairs()
 
     def _fit(self) -> None:
         K = min(self._K, len(self._X) // (self._dim + 1))
@@ -156,22 +112,8 @@ class LPVDSLearner(OnOriginal):
             reg_covar=self._reg,
             n_iter=self._n_iter,
             max_gmm_points=self._max_gmm,
-            attractor_tol=self._r0,
+            attractor_tol=self._attractor_tol,
         )
-
-    def velocity(self, x: np.ndarray) -> np.ndarray:
-        """LPV-DS(x), shape (d,) [u/s] (f(x) before a fit), at x of shape (d,) [u]."""
-        x = as_point(x, self._dim)
-        if self._model is None:
-            return self._f._velocity(x)
-        return self._model._velocity(x)
-
-    def velocity_batch(self, X: np.ndarray) -> np.ndarray:
-        """LPV-DS(X), shape (N, d) [u/s], at positions X of shape (N, d) [u]."""
-        X = as_points(X, self._dim)
-        if self._model is None:
-            return self._f._velocity_batch(X)
-        return self._model._velocity_batch(X)
 
     def __repr__(self) -> str:
         return (

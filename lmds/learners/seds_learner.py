@@ -24,15 +24,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-from lmds._model import OnOriginal
-from lmds._validation import as_point, as_points, positive_scalar
+from lmds._model import OnOriginalRefitted
+from lmds._validation import as_point, positive_scalar
 from lmds.dynamics import DynamicalSystem
 from lmds.exceptions import InvalidInputError
 from lmds.seds import (
     ATTRACTOR_TOL,
     OBJECTIVES,
-    SEDS,
-    FitInfo,
     _int_at_least,
     fit_seds,
     min_points,
@@ -49,7 +47,7 @@ class SEDSParameters(NamedTuple):
     responsibilities: np.ndarray
 
 
-class SEDSLearner(OnOriginal):
+class SEDSLearner(OnOriginalRefitted):
     """xdot = SEDS(x), re-fitted on every pair kept after each ``add_demonstration``.
 
     :attr:`attractor` is f's, and the attractor every fit is constrained to.
@@ -98,54 +96,16 @@ class SEDSLearner(OnOriginal):
             "reg_covar": positive_scalar(reg_covar, "reg_covar"),
             "stability_margin": positive_scalar(stability_margin, "stability_margin"),
         }
-        d = self._dim
-        self._X = np.empty((0, d))
-        self._V = np.empty((0, d))
-        self._model: SEDS | None = None
-        self._info: FitInfo | None = None
+        self._attractor_tol = ATTRACTOR_TOL
+        self._init_pairs()
 
-    @property
-    def n_points(self) -> int:
-        """Number of pairs kept (every pair seen, less those at the attractor)."""
-        return len(self._X)
-
-    @property
-    def model(self) -> SEDS | None:
-        """The current fit, or None before the first."""
-        return self._model
-
-    @property
-    def fit_info(self) -> FitInfo | None:
-        """What the last fit did (iterations, objective, wall time, ...), or None."""
-        return self._info
-
-    @property
-    def n_components(self) -> int:
-        """Components of the current fit (0 before the first)."""
-        return 0 if self._model is None else self._model.n_components
-
-    def add_demonstration(self, X: np.ndarray, Xdot: np.ndarray) -> int:
-        """Keep the valid pairs and re-fit SEDS on every pair kept so far.
-
-        Args:
-            X: positions, shape (N, d) [u].
-            Xdot: velocities, shape (N, d) [u/s].
-
-        Returns:
-            The number of pairs kept: N less those within ATTRACTOR_TOL of x*.
-        """
-        X, Xdot = self._check_pairs(X, Xdot)
-        keep = np.linalg.norm(X - self._f.attractor, axis=1) > ATTRACTOR_TOL
-        if not keep.any():
-            return 0
-        self._X = np.concatenate([self._X, X[keep]])
-        self._V = np.concatenate([self._V, Xdot[keep]])
+    def _fit(self) -> None:
+        """Re-fit SEDS on every pair kept, once there are enough and one moves."""
         enough = self.n_points >= min_points(self._settings["n_components"], self._dim)
         if enough and np.any(self._V):
             self._model, self._info = fit_seds(
-                self._X, self._V, self._f.attractor, attractor_tol=ATTRACTOR_TOL, **self._settings
+                self._X, self._V, self.attractor, attractor_tol=ATTRACTOR_TOL, **self._settings
             )
-        return int(keep.sum())
 
     def parameters(self, x: np.ndarray) -> SEDSParameters:
         """The responsibilities h_k at one point x, shape (d,) [u]."""
@@ -153,20 +113,6 @@ class SEDSLearner(OnOriginal):
         if self._model is None:
             return SEDSParameters(np.zeros(0))
         return SEDSParameters(self._model._h(x[None])[0])
-
-    def velocity(self, x: np.ndarray) -> np.ndarray:
-        """SEDS(x), shape (d,) [u/s] (f(x) before the first fit), at x of shape (d,) [u]."""
-        x = as_point(x, self._dim)
-        if self._model is None:
-            return self._f._velocity(x)
-        return self._model._velocity(x)
-
-    def velocity_batch(self, X: np.ndarray) -> np.ndarray:
-        """SEDS(X), shape (N, d) [u/s], at positions X of shape (N, d) [u]."""
-        X = as_points(X, self._dim)
-        if self._model is None:
-            return self._f._velocity_batch(X)
-        return self._model._velocity_batch(X)
 
     def __repr__(self) -> str:
         return (
