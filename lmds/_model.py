@@ -7,6 +7,7 @@ common (``dim``, ``attractor``, ``original``, the check of training pairs).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -97,15 +98,13 @@ class OnOriginalRefitted(OnOriginal):
     _attractor_tol: float
     _model: Any
     _info: Any
+    _fit: Callable[[], None]
 
     def _init_pairs(self) -> None:
         self._X = np.empty((0, self._dim))
         self._V = np.empty((0, self._dim))
         self._model = None
         self._info = None
-
-    def _fit(self) -> None:  # pragma: no cover - every subclass has its own
-        raise NotImplementedError
 
     @property
     def n_points(self) -> int:
