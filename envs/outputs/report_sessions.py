@@ -21,7 +21,9 @@ import numpy as np
 from envs.outputs.report_data import _learner
 from envs.outputs.report_plots import Palette, _pyplot, _save
 
-__all__ = ["effort_section", "mean_matrix", "sessions_section", "step_mean"]
+__all__ = ["effort_section", "effort_series", "mean_matrix", "sessions_section", "step_mean"]
+
+_OFFSET = 0.012  # the vertical offset between two learners' effort curves
 
 
 def _task_key(run: dict[str, Any]) -> str:
@@ -124,27 +126,26 @@ def effort_section(runs: list[dict[str, Any]], out: Path, palette: Palette) -> l
         2, len(tasks), figsize=(3.6 * len(tasks) + 0.4, 5.2), squeeze=False, layout="constrained"
     )
     rows = []
+    axes_keys = (
+        (0, "teacher_time_s", "cumulative teacher time [s]"),
+        (1, "points_kept", "points kept"),
+    )
     for ti, task in enumerate(tasks):
-        for learner in [n for n in palette.learners if n in groups[task]]:
-            cs = groups[task][learner]
-            color = palette.color(learner)
-            for row, key, label in (
-                (0, "teacher_time_s", "cumulative teacher time [s]"),
-                (1, "points_kept", "points kept"),
-            ):
-                curves = [[(float(p[key]), float(p["success_rate"])) for p in c["points"]]
-                          for c in cs]  # fmt: skip
-                top = max(max(x for x, _ in cv) for cv in curves)
-                grid = np.linspace(0.0, max(top, 1e-9) * 1.05, 200)
-                ax = axes[row][ti]
-                ax.step(grid, step_mean(curves, grid), where="post", color=color, label=learner)
-                ax.set_xlabel(label, fontsize=8)
-                ax.set_ylim(-0.03, 1.03)
-                ax.set_ylabel("held-out success", fontsize=8)
-                ax.tick_params(labelsize=7)
-            axes[0][ti].set_title(task, fontsize=8)
+        learners = [n for n in palette.learners if n in groups[task]]
+        for row, key, label in axes_keys:
+            grid, series = effort_series(groups[task], learners, key)
+            ax = axes[row][ti]
+            for n in learners:
+                ax.step(grid, series[n], where="post", color=palette.color(n), label=n, lw=1.4)
+            ax.set_xlabel(label, fontsize=8)
+            ax.set_ylim(-0.06, 1.06)
+            ax.set_ylabel("held-out success", fontsize=8)
+            ax.tick_params(labelsize=7)
+        axes[0][ti].set_title(task, fontsize=8)
+        for n in learners:
+            cs = groups[task][n]
             aucs = [c["auc"] for c in cs if c.get("auc") is not None]
-            rows.append((task, learner, len(cs), aucs))
+            rows.append((task, n, len(cs), aucs))
     axes[0][0].legend(fontsize=7, frameon=False)
     p = _save(fig, out / "effort_curves.png")
     md = [
@@ -152,7 +153,9 @@ def effort_section(runs: list[dict[str, Any]], out: Path, palette: Palette) -> l
         "",
         "Held-out success (the first `effort_curve_starts` held-out starts) after each "
         "training episode, against the teacher time and the points kept so far (mean of "
-        "the runs' step curves); AUC: the area under success against teacher time over "
+        f"the runs' step curves, each learner's drawn {_OFFSET:g} above the previous one's "
+        "so that equal curves stay apart; after its last training episode a curve holds "
+        "its value); AUC: the area under success against teacher time over "
         "the horizon max_episodes x teacher.budget, divided by it (docs/sessions.md).",
         "",
         f"![effort curves per task]({p.name})",
@@ -161,6 +164,34 @@ def effort_section(runs: list[dict[str, Any]], out: Path, palette: Palette) -> l
         "|---|---|---|---|---|---|",
     ]
     return md + _summary_rows(rows, ".3f")
+
+
+def effort_series(
+    curves_of: dict[str, list[dict[str, Any]]], learners: list[str], key: str
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """One axis of ``effort_curves.png``: the grid (G,) and each learner's drawn curve (G,).
+
+    Args:
+        curves_of: per learner, its runs' ``effort_curve`` blocks.
+        learners: the learners in drawing order.
+        key: the x of the axis, ``"teacher_time_s"`` [s] or ``"points_kept"``.
+
+    The grid spans the axis to 1.05 x the largest x of any learner, so that a learner
+    whose training ended early holds its last success to the axis' end (the AUC's
+    reading: no more teaching, no change); learner i's curve is the mean of its runs'
+    step curves shifted by ``_OFFSET * (i - (L - 1) / 2)``, so that equal curves stay
+    apart.
+    """
+    curves = {
+        n: [[(float(p[key]), float(p["success_rate"])) for p in c["points"]] for c in curves_of[n]]
+        for n in learners
+    }
+    top = max(x for cs in curves.values() for cv in cs for x, _ in cv)
+    grid = np.linspace(0.0, max(top, 1e-9) * 1.05, 400)
+    mid = (len(learners) - 1) / 2
+    return grid, {
+        n: step_mean(curves[n], grid) + _OFFSET * (i - mid) for i, n in enumerate(learners)
+    }
 
 
 def _summary_rows(rows: list[tuple[str, str, int, list[float]]], fmt: str) -> list[str]:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from envs.exceptions import ConfigError
-from envs.outputs.report_sessions import mean_matrix, step_mean
+from envs.outputs.report_sessions import _OFFSET, effort_series, mean_matrix, step_mean
 from envs.teaching.retention import (
     backward_transfer,
     check_matrix,
@@ -119,3 +119,20 @@ def test_the_report_averages_matrices_and_step_curves():
     grid = np.array([0.0, 1.0, 2.5, 4.0])
     got = step_mean([[(0.0, 0.0), (2.0, 1.0)], [(1.0, 0.5)]], grid)
     assert got.tolist() == [0.0, 0.25, 0.75, 0.75]
+
+
+def test_the_effort_plot_holds_early_curves_to_the_axis_end_and_keeps_equal_ones_apart():
+    def curve(*pts: tuple[float, float]) -> dict:
+        return {"points": [{"teacher_time_s": t, "success_rate": s} for t, s in pts]}
+
+    runs = {
+        "gpmds": [curve((0.0, 0.0), (2.0, 1.0))],  # converged after 2 s of teaching
+        "gmr": [curve((0.0, 0.0), (2.0, 1.0))],  # the same curve
+        "seds": [curve((0.0, 0.0), (5.0, 0.5), (10.0, 0.5))],
+    }
+    grid, series = effort_series(runs, ["gpmds", "gmr", "seds"], "teacher_time_s")
+    assert grid[0] == 0.0 and grid[-1] == pytest.approx(10.5)
+    assert series["gpmds"][-1] == pytest.approx(1.0 - _OFFSET)  # held past its last point
+    assert series["gmr"][-1] == pytest.approx(1.0)
+    assert series["seds"][-1] == pytest.approx(0.5 + _OFFSET)
+    assert np.all(series["gmr"] - series["gpmds"] == pytest.approx(_OFFSET))
