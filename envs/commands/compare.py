@@ -61,6 +61,9 @@ def add_compare(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--arms", metavar="A,B", help="only these arms (default: all)")
     p.add_argument("--teachers", metavar="A,B", help="only these teachers (default: all)")
     p.add_argument(
+        "--seeds", metavar="SEEDS", help="only these seeds, e.g. 0-4 or 0-9,100 (default: all)"
+    )
+    p.add_argument(
         "--reps",
         type=positive_int,
         default=DEFAULT_REPS,
@@ -95,6 +98,14 @@ def _names(text: str | None, option: str) -> list[str] | None:
     if not names:
         raise ConfigError(f"{option} names nothing; give comma-separated names")
     return names
+
+
+def _seeds(text: str | None) -> list[int] | None:
+    if text is None:
+        return None
+    from envs.sweep.spec import parse_seeds
+
+    return list(parse_seeds(text))
 
 
 def _commit() -> str:
@@ -148,6 +159,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         _names(args.tasks, "--tasks"),
         _names(args.arms, "--arms"),
         _names(args.teachers, "--teachers"),
+        _seeds(args.seeds),
     )
     check_runs(runs)
     doc = compare(

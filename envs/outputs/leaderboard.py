@@ -230,11 +230,12 @@ def select(
     tasks: Sequence[str] | None = None,
     arms: Sequence[str] | None = None,
     teachers: Sequence[str] | None = None,
+    seeds: Sequence[int] | None = None,
 ) -> list[dict[str, Any]]:
-    """The runs of the given tasks, arms and teachers (None: all).
+    """The runs of the given tasks, arms, teachers and seeds (None: all).
 
     Raises:
-        UnknownNameError: a name that no run has (the message lists those present).
+        UnknownNameError: a name or seed that no run has (the message lists those present).
     """
     from envs.exceptions import UnknownNameError
 
@@ -249,6 +250,15 @@ def select(
                     f"no run of {field} {name!r} in the stores; they hold: {', '.join(present)}"
                 )
         out = [r for r in out if r.get(field) in wanted]
+    if seeds is not None:
+        present_seeds = sorted({int(r["seed"]) for r in runs if r.get("seed") is not None})
+        missing = sorted(set(seeds) - set(present_seeds))
+        if missing:
+            raise UnknownNameError(
+                f"no run of seed {', '.join(map(str, missing))} in the stores; "
+                f"they hold seeds: {', '.join(map(str, present_seeds))}"
+            )
+        out = [r for r in out if r.get("seed") in set(seeds)]
     return out
 
 

@@ -183,6 +183,10 @@ def test_several_stores_failed_runs_and_filters(tmp_path, real_run, capsys):
     assert lpv["failed"] == 2
     code, out, _ = _compare(capsys, str(first), str(second), "--tasks", "polish-v1", "--reps", "50")
     assert code == 0 and "reach-obstacle-v1" not in out and "polish-v1 / wam / perfect" in out
+    js2 = tmp_path / "seeds.json"
+    code, out, _ = _compare(capsys, str(first), str(second), "--seeds", "1-2", "--json", str(js2))
+    seeds = json.loads(js2.read_text())["source"]
+    assert code == 0 and seeds["seeds"] == "1-2" and seeds["runs"] == 10  # 5 learner-tasks x 2
 
 
 def _error(capsys, *argv: str) -> str:
@@ -209,6 +213,9 @@ def test_bad_input_is_one_line_and_exit_2(store, tmp_path, real_run, capsys):
     nogp = _write(tmp_path / "nogp", [d for d in _docs(real_run) if d["learner"] != "gpmds"])
     assert "the default baseline 'gpmds'" in _error(capsys, str(nogp))
     assert "no run of task 'lasa-arm-v1'" in _error(capsys, str(store), "--tasks", "lasa-arm-v1")
+    err = _error(capsys, str(store), "--seeds", "2-5")
+    assert "no run of seed 4, 5 in the stores; they hold seeds: 0, 1, 2, 3" in err
+    assert "bad seed 'x'" in _error(capsys, str(store), "--seeds", "x")
     # results of another lmds-bench version in a second store
     newer = copy.deepcopy(_docs(real_run)[:2])
     for d in newer:
