@@ -269,6 +269,14 @@ def _capped(v: np.ndarray, vmax: float) -> np.ndarray:
     return v
 
 
+def _pushed(s: dict[str, Any]) -> str:
+    """``, 2 push(es) applied`` for a training episode under --perturb-train (pushes and
+    lifts: training takes no target jump), else ``""``."""
+    if "pushes" not in s:
+        return ""
+    return f", {sum(bool(e['applied']) for e in s['pushes'])} push(es) applied"
+
+
 def _outcome(s: dict[str, Any]) -> str:
     if not s["success"]:
         return f"fail ({s['failure']})"
@@ -425,7 +433,7 @@ def _run_loop(
             f"  train {k + 1}/{task.config.max_episodes}: "
             f"{_outcome(s)}, "
             f"{s['interventions']} correction(s) {s['correction_time_s']:.1f} s, "
-            f"{s['points_total']} points"
+            f"{s['points_total']} points{_pushed(s)}"
         )
         if k + 1 >= min_episodes and converged_episode(s):
             to_convergence = k + 1

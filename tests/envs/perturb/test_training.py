@@ -167,3 +167,11 @@ def test_a_sweep_spec_with_perturb_train_is_checked(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "cannot perturb training episodes" in err[0]
     assert not out.exists()
+
+
+def test_the_training_progress_line_counts_the_pushes_applied():
+    from envs.teaching.loop import _pushed
+
+    assert _pushed({"pushes": [{"applied": True}, {"applied": False}]}) == ", 1 push(es) applied"
+    assert _pushed({"pushes": []}) == ", 0 push(es) applied"
+    assert _pushed({"success": True}) == ""  # no --perturb-train: the line as before
