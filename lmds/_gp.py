@@ -14,7 +14,17 @@ r = 0 of a squared-exponential kernel of lengthscale l; ``c = sqrt(20) l`` in 2-
   ``K + noise_var I`` (O(N^2) per point). The in-order sparse selection keeps the
   triangular solves of all candidates against the kept points and updates them in
   O(C) per kept point, so its decisions are those of the one-at-a-time selection.
-- A query costs O(N d) and never changes the model.
+- A query costs O(N d) and never changes the model. Its weighted sum
+  ``sum_j k(x, x_j) alpha_j`` is taken in the order the points were kept, one addition
+  after another (:func:`weighted_sum`), and the weights are solved from ``L^T alpha = z``
+  by a back substitution in a fixed order (:meth:`IncrementalGP.update_alpha`). So a
+  query's value does not depend on how many points share its call (a batch row equals
+  the one-point query bit for bit), and points whose kernel values are exactly 0, at a
+  query or against every earlier point, change nothing: when a new batch of points lies
+  farther than c from every kept point, the earlier weights and the mean at every input
+  farther than c from the new points keep their values bit for bit (BLAS's and
+  LAPACK's blocked sums group their terms by the length of the vector, so a longer
+  vector of the same non-zero terms could round differently).
 
 The arrays are over-allocated (capacity doubling); the first :attr:`IncrementalGP.n`
 rows are the data.
@@ -244,11 +254,21 @@ class IncrementalGP:
             self.alpha = np.zeros((0, self.q))
             self.alpha_s = self.alpha
             return
-        # Weights of the posterior mean, with sigma_f^2 kept inside the kernel.
-        # C order, as after set_state(): BLAS may round differently for another layout.
-        self.alpha = np.ascontiguousarray(
-            solve_triangular(self.L[:n, :n], self.z[:n], lower=True, trans="T", check_finite=False)
-        )
+        # Weights of the posterior mean, with sigma_f^2 kept inside the kernel: the back
+        # substitution of L^T alpha = z, column by column from the last point. Each
+        # w[k] receives its products in the order i = n-1, ..., k+1: a later point whose
+        # row of L is 0 on the earlier columns (kernel 0 against every earlier point)
+        # subtracts an exact 0, and the earlier points' products follow in the order
+        # they had before it came, so their weights keep their values bit for bit.
+        L = self.L
+        w = self.z[:n].copy()
+        alpha = np.empty((n, self.q))
+        for i in range(n - 1, -1, -1):
+            a = w[i] / L[i, i]
+            alpha[i] = a
+            if i:
+                w[:i] -= L[i, :i, None] * a
+        self.alpha = alpha
         self.alpha_s = self.alpha * self.sf2  # for queries with the unscaled kernel
 
     def refactorise(self) -> None:
@@ -284,7 +304,7 @@ class IncrementalGP:
         """Posterior mean at one input x, shape (d,) -> (q,); exactly 0 beyond the support."""
         if self.n == 0:
             return np.zeros(self.q)
-        return self.wendland(self.sqdist_point(x)) @ self.alpha_s
+        return weighted_sum(self.wendland(self.sqdist_point(x)), self.alpha_s)
 
     def mean_batch(self, X: np.ndarray) -> np.ndarray:
         """Posterior mean at inputs X, shape (N, d) -> (N, q), in chunks of 512 rows."""
@@ -295,8 +315,38 @@ class IncrementalGP:
             Xt = self.Xt[:, :n]
             for s in range(0, N, _QUERY_CHUNK):
                 r2 = sqdist(X[s : s + _QUERY_CHUNK], Xt)
-                out[s : s + _QUERY_CHUNK] = self.wendland(r2) @ self.alpha_s
+                out[s : s + _QUERY_CHUNK] = weighted_sum(self.wendland(r2), self.alpha_s)
         return out
+
+
+def weighted_sum(k: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """``k @ alpha`` summed point after point in index order, for one query or many.
+
+    Args:
+        k: kernel values, shape (n,) for one query or (N, n) for N queries.
+        alpha: weights, shape (n, q).
+
+    Returns:
+        Shape (q,) or (N, q): each output is the running sum
+        ``((0 + k_0 a_0) + k_1 a_1) + ...`` of one IEEE product per point, so row r of
+        a batch equals ``weighted_sum(k[r], alpha)`` bit for bit, and points with
+        k == 0 change nothing, wherever they are and however many there are (the one
+        query skips them; adding 0.0 at the end turns a sum of -0.0 into the +0.0 of
+        the running sum from 0).
+    """
+    if k.ndim == 1:
+        nz = np.flatnonzero(k)
+        if nz.size == 0:
+            return np.zeros(alpha.shape[1])
+        out = np.cumsum(k[nz, None] * alpha[nz], axis=0)[-1]
+    else:
+        out = np.zeros((k.shape[0], alpha.shape[1]))
+        if k.shape[1] == 0:
+            return out
+        for j in range(alpha.shape[1]):
+            out[:, j] = np.cumsum(k * alpha[:, j], axis=1)[:, -1]
+    out += 0.0
+    return out
 
 
 def sqdist(A: np.ndarray, Bt: np.ndarray) -> np.ndarray:

@@ -4,11 +4,11 @@ The posterior mean at x is ``k(x, X) alpha`` with ``alpha = (K + s2 I)^-1 Y`` ov
 kept point. A new session's points change nothing at x when x is farther than the
 locality radius c from every new point *and* the new points are farther than c from
 every earlier point (the kernel matrix is then block diagonal, so the earlier weights
-keep their values): M(x) equals its value before, up to the rounding of the one
-triangular solve that recomputes every weight (below 1e-9 here, not bit for bit); at
-points farther than c from every point, old and new, M == I exactly, bit for bit. When a
-new point lies within c of an earlier point, the earlier weights change and M moves even
-at points farther than c from every new point.
+keep their values): M(x) equals its value before bit for bit, since the weights are
+solved and the means summed in a fixed order in which the new points' exact zeros change
+nothing (lmds/_gp.py); at points farther than c from every point, old and new, M == I.
+When a new point lies within c of an earlier point, the earlier weights change and M
+moves even at points farther than c from every new point.
 """
 
 from __future__ import annotations
@@ -17,8 +17,6 @@ import numpy as np
 import pytest
 
 from lmds import GPMDS, LinearDS
-
-ROUNDING = 1e-9  # what the triangular solve over every point may change, far below 1e-6
 
 
 def _queries(m: GPMDS, E: np.ndarray) -> dict[str, np.ndarray]:
@@ -67,8 +65,7 @@ def test_a_session_far_from_the_earlier_data_leaves_m_unchanged_beyond_the_radiu
     assert modulated.sum() > 50 and untouched.sum() > 5
     for key in before:
         b0, b1 = before[key].reshape(len(E), -1), after[key].reshape(len(E), -1)
-        assert np.array_equal(b0[untouched], b1[untouched]), key  # bit for bit
-        assert np.max(np.abs(b0[far] - b1[far])) < ROUNDING, key
+        assert np.array_equal(b0[far], b1[far]), key  # bit for bit, modulated or not
     assert np.all(before["M"][untouched] == np.eye(dim))
     # and the new session does act near its own points
     assert np.max(np.abs(m.modulation(new[0]) - np.eye(dim))) > 1e-3
