@@ -27,6 +27,13 @@ upgraded by ``upgrade()``, equal the new ones exactly; the same for version 3 (a
 run's ``perturbation`` is null and its ``perturbed`` empty) and for version 4 (the
 ``sessions`` and ``effort_curve`` of a one-session run without a curve are null; the
 config gained ``effort_curve_starts`` = 0).
+
+Re-derived when the GP core began to sum its means point after point and to solve its
+weights by a fixed-order back substitution (``lmds/_gp.py``, instead of BLAS's ``gemv``
+and LAPACK's ``trtrs``, whose blocked sums group the terms by the vector's length): every
+count, flag, step and failure of the four runs is the same; 33-41 floats of each run
+differ, by at most 5.2e-12 relative (the evaluation episodes' mean tracking errors; the
+rest below that).
 """
 
 from __future__ import annotations
