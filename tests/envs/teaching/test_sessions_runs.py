@@ -107,3 +107,25 @@ def test_a_resumed_sweep_of_sessions_gives_the_same_matrices(tmp_path):
     for s in after.values():
         _check_shape(s, 3)
         assert s["variant"] == "overlapping"
+
+
+def test_gpmds_retains_a_spot_the_next_session_cannot_reach_bit_for_bit():
+    # polish-sessions-v1 draws its spots farther apart than GP-MDS's locality radius: the
+    # second session's points have kernel 0 against the first's and along the first
+    # spot's paths, so re-evaluated after session 2 every episode from session 1's starts
+    # is the episode it was after session 1, to the last bit (docs/sessions.md)
+    doc = run_task("polish-sessions-v1", "wam", 0, config={"max_episodes": 1, "n_eval_starts": 2})
+    doc = doc.to_dict()
+    after_1 = [e for e in doc["sessions"]["retention_episodes"] if e["session"] == 0]
+    after_2 = [e for e in doc["evaluation"] if e["session"] == 0]
+    assert len(after_1) == len(after_2) == 2
+    assert after_1[0]["points_total"] < after_2[0]["points_total"]  # session 2 kept points
+
+    def outcome(e: dict) -> dict:
+        return {
+            k: v
+            for k, v in e.items()
+            if k not in ("episode", "phase", "after_session", "points_total")
+        }
+
+    assert [outcome(e) for e in after_1] == [outcome(e) for e in after_2]
