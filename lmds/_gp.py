@@ -19,12 +19,16 @@ r = 0 of a squared-exponential kernel of lengthscale l; ``c = sqrt(20) l`` in 2-
   after another (:func:`weighted_sum`), and the weights are solved from ``L^T alpha = z``
   by a back substitution in a fixed order (:meth:`IncrementalGP.update_alpha`). So a
   query's value does not depend on how many points share its call (a batch row equals
-  the one-point query bit for bit), and points whose kernel values are exactly 0, at a
-  query or against every earlier point, change nothing: when a new batch of points lies
-  farther than c from every kept point, the earlier weights and the mean at every input
-  farther than c from the new points keep their values bit for bit (BLAS's and
+  the one-point query bit for bit), and when new points are appended whose kernel values
+  against every kept point are exactly 0, the earlier weights and the mean at every
+  input whose kernel values against the new points are 0 keep every bit (BLAS's and
   LAPACK's blocked sums group their terms by the length of the vector, so a longer
-  vector of the same non-zero terms could round differently).
+  vector of the same non-zero terms could round differently). That covers the weights
+  this code solved: a model saved by an earlier version keeps its loaded weights until
+  its next update, which solves them again. What is not covered: the new points' own
+  ``z`` and the selection's predictions (``W^T z``) still take BLAS sums over vectors
+  that include the earlier points' zeros, so which new points are kept, and their
+  weights, may differ in the last bits from learning the new points alone.
 
 The arrays are over-allocated (capacity doubling); the first :attr:`IncrementalGP.n`
 rows are the data.
@@ -41,6 +45,7 @@ from scipy.linalg import cho_factor, solve_triangular
 from lmds._validation import positive_scalar
 
 _QUERY_CHUNK = 512
+_DENSE_SUM = 192  # up to this many points, weighted_sum multiplies every weight
 
 _EPS = float(np.finfo(float).eps)
 
@@ -98,7 +103,9 @@ class IncrementalGP:
         t *= -self.inv_c
         t += 1.0
         # t = (1 - r/c)_+, and exactly 0 within the rounding margin of the support edge
-        t *= t > self.t_cut
+        # (np.where, not t *= mask: a squared distance that overflows gives t = -inf,
+        # and -inf * 0 is NaN)
+        t = np.where(t > self.t_cut, t, 0.0)
         m = self.m
         k = t * -m
         k += m + 1.0  # m r/c + 1
@@ -222,7 +229,8 @@ class IncrementalGP:
                 W[n, rest] = wnew
                 preds[rest] += wnew[:, None] * znew[None, :]
             start = j + 1
-        self.update_alpha()
+        if kept:
+            self.update_alpha()
         return kept
 
     def add_all(self, X: np.ndarray, Y: np.ndarray) -> None:
@@ -268,6 +276,7 @@ class IncrementalGP:
             alpha[i] = a
             if i:
                 w[:i] -= L[i, :i, None] * a
+        alpha += 0.0  # a weight of -0.0 reads +0.0, whichever zero the last step subtracted
         self.alpha = alpha
         self.alpha_s = self.alpha * self.sf2  # for queries with the unscaled kernel
 
@@ -331,18 +340,29 @@ def weighted_sum(k: np.ndarray, alpha: np.ndarray) -> np.ndarray:
         ``((0 + k_0 a_0) + k_1 a_1) + ...`` of one IEEE product per point, so row r of
         a batch equals ``weighted_sum(k[r], alpha)`` bit for bit, and points with
         k == 0 change nothing, wherever they are and however many there are (the one
-        query skips them; adding 0.0 at the end turns a sum of -0.0 into the +0.0 of
-        the running sum from 0).
+        query skips them beyond 192 points; adding 0.0 at the end turns a sum of -0.0
+        into the +0.0 of the running sum from 0). For finite weights: a batch row
+        multiplies every weight, so an infinite one would give NaN where the one query
+        skipped it (a model's weights are finite: its data are checked).
     """
+    if k.shape[-1] == 0:
+        return np.zeros(k.shape[:-1] + alpha.shape[1:])
     if k.ndim == 1:
-        nz = np.flatnonzero(k)
-        if nz.size == 0:
-            return np.zeros(alpha.shape[1])
-        out = np.cumsum(k[nz, None] * alpha[nz], axis=0)[-1]
+        n = k.shape[0]
+        if n <= _DENSE_SUM:  # every product: fewer numpy calls than picking the non-zero
+            s = alpha.T * k
+            np.add.accumulate(s, axis=1, out=s)
+            out = s[:, -1]
+        else:
+            nz = np.flatnonzero(k)
+            if nz.size == 0:
+                return np.zeros(alpha.shape[1])
+            s = alpha[nz]
+            s *= k[nz, None]
+            np.add.accumulate(s, axis=0, out=s)
+            out = s[-1]
     else:
-        out = np.zeros((k.shape[0], alpha.shape[1]))
-        if k.shape[1] == 0:
-            return out
+        out = np.empty((k.shape[0], alpha.shape[1]))
         for j in range(alpha.shape[1]):
             out[:, j] = np.cumsum(k * alpha[:, j], axis=1)[:, -1]
     out += 0.0
