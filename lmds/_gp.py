@@ -46,6 +46,7 @@ from lmds._validation import positive_scalar
 
 _QUERY_CHUNK = 512
 _DENSE_SUM = 192  # up to this many points, weighted_sum multiplies every weight
+_SPARSE_BATCH = 0.2  # a batch with fewer non-zero kernel values sums only those
 
 _EPS = float(np.finfo(float).eps)
 
@@ -361,10 +362,26 @@ def weighted_sum(k: np.ndarray, alpha: np.ndarray) -> np.ndarray:
             s *= k[nz, None]
             np.add.accumulate(s, axis=0, out=s)
             out = s[-1]
-    else:
+    elif np.count_nonzero(k) > _SPARSE_BATCH * k.size:  # every product, per output
         out = np.empty((k.shape[0], alpha.shape[1]))
         for j in range(alpha.shape[1]):
-            out[:, j] = np.cumsum(k * alpha[:, j], axis=1)[:, -1]
+            s = k * alpha[:, j]
+            np.add.accumulate(s, axis=1, out=s)
+            out[:, j] = s[:, -1]
+    else:
+        # each row's non-zero products, in index order, left-aligned in (N, m, q) with
+        # zeros after them (a running sum ends where it would without them)
+        rows, cols = np.nonzero(k)
+        N = k.shape[0]
+        if rows.size == 0:
+            return np.zeros((N, alpha.shape[1]))
+        counts = np.bincount(rows, minlength=N)
+        first = np.cumsum(counts) - counts
+        pos = np.arange(rows.size) - first[rows]
+        s = np.zeros((N, int(counts.max()), alpha.shape[1]))
+        s[rows, pos] = alpha[cols] * k[rows, cols][:, None]
+        np.add.accumulate(s, axis=1, out=s)
+        out = s[:, -1]
     out += 0.0
     return out
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lmds._gp import _DENSE_SUM, IncrementalGP
+from lmds._gp import _DENSE_SUM, _SPARSE_BATCH, IncrementalGP, sqdist
 
 
 def _bits(a: np.ndarray) -> bytes:
@@ -16,16 +16,21 @@ def _bits(a: np.ndarray) -> bytes:
 
 
 @pytest.mark.parametrize("n", [40, _DENSE_SUM, _DENSE_SUM + 1, 300])  # both one-point sums
-@pytest.mark.parametrize("seed", range(3))
-def test_a_batch_row_equals_the_one_point_query_bit_for_bit_whatever_the_batch(n, seed):
+@pytest.mark.parametrize("lengthscale", [0.01, 0.05])  # a sparse and a dense batch
+@pytest.mark.parametrize("seed", range(2))
+def test_a_batch_row_equals_the_one_point_query_bit_for_bit_whatever_the_batch(
+    n, lengthscale, seed
+):
     # the mean is summed point after point (weighted_sum), so neither the number of rows
     # sharing a call nor BLAS's blocking changes a query's value
     rng = np.random.default_rng([21, seed, n])
-    gp = IncrementalGP(3, 4, lengthscale=0.05, signal_var=1.0, noise_var=0.1)
+    gp = IncrementalGP(3, 4, lengthscale=lengthscale, signal_var=1.0, noise_var=0.1)
     gp.add_all(rng.uniform(-0.2, 0.2, (n, 3)), rng.normal(size=(n, 4)))
     Q = np.vstack([rng.uniform(-0.25, 0.25, (40, 3)), [[5.0, 5.0, 5.0]]])  # one far away
     one = np.array([gp.mean(q) for q in Q])
     assert np.count_nonzero(one) > 0 and _bits(one[-1]) == _bits(np.zeros(4))
+    dense = np.count_nonzero(gp.wendland(sqdist(Q, gp.Xt[:, :n]))) > _SPARSE_BATCH * 41 * n
+    assert dense == (lengthscale == 0.05)  # both batch sums are checked
     for K in (1, 2, 3, 7, 41):
         rows = rng.choice(41, K, replace=False)
         assert _bits(gp.mean_batch(Q[rows])) == _bits(one[rows]), K
