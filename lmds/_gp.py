@@ -14,7 +14,21 @@ r = 0 of a squared-exponential kernel of lengthscale l; ``c = sqrt(20) l`` in 2-
   ``K + noise_var I`` (O(N^2) per point). The in-order sparse selection keeps the
   triangular solves of all candidates against the kept points and updates them in
   O(C) per kept point, so its decisions are those of the one-at-a-time selection.
-- A query costs O(N d) and never changes the model.
+- A query costs O(N d) and never changes the model. Its weighted sum
+  ``sum_j k(x, x_j) alpha_j`` is taken in the order the points were kept, one addition
+  after another (:func:`weighted_sum`), and the weights are solved from ``L^T alpha = z``
+  by a back substitution in a fixed order (:meth:`IncrementalGP.update_alpha`). So a
+  query's value does not depend on how many points share its call (a batch row equals
+  the one-point query bit for bit), and when new points are appended whose kernel values
+  against every kept point are exactly 0, the earlier weights and the mean at every
+  input whose kernel values against the new points are 0 keep every bit (BLAS's and
+  LAPACK's blocked sums group their terms by the length of the vector, so a longer
+  vector of the same non-zero terms could round differently). That covers the weights
+  this code solved: a model saved by an earlier version keeps its loaded weights until
+  its next update, which solves them again. What is not covered: the new points' own
+  ``z`` and the selection's predictions (``W^T z``) still take BLAS sums over vectors
+  that include the earlier points' zeros, so which new points are kept, and their
+  weights, may differ in the last bits from learning the new points alone.
 
 The arrays are over-allocated (capacity doubling); the first :attr:`IncrementalGP.n`
 rows are the data.
@@ -31,6 +45,8 @@ from scipy.linalg import cho_factor, solve_triangular
 from lmds._validation import positive_scalar
 
 _QUERY_CHUNK = 512
+_DENSE_SUM = 192  # up to this many points, weighted_sum multiplies every weight
+_SPARSE_BATCH = 0.2  # a batch with fewer non-zero kernel values sums only those
 
 _EPS = float(np.finfo(float).eps)
 
@@ -88,7 +104,9 @@ class IncrementalGP:
         t *= -self.inv_c
         t += 1.0
         # t = (1 - r/c)_+, and exactly 0 within the rounding margin of the support edge
-        t *= t > self.t_cut
+        # (np.where, not t *= mask: a squared distance that overflows gives t = -inf,
+        # and -inf * 0 is NaN)
+        t = np.where(t > self.t_cut, t, 0.0)
         m = self.m
         k = t * -m
         k += m + 1.0  # m r/c + 1
@@ -212,7 +230,8 @@ class IncrementalGP:
                 W[n, rest] = wnew
                 preds[rest] += wnew[:, None] * znew[None, :]
             start = j + 1
-        self.update_alpha()
+        if kept:
+            self.update_alpha()
         return kept
 
     def add_all(self, X: np.ndarray, Y: np.ndarray) -> None:
@@ -244,11 +263,22 @@ class IncrementalGP:
             self.alpha = np.zeros((0, self.q))
             self.alpha_s = self.alpha
             return
-        # Weights of the posterior mean, with sigma_f^2 kept inside the kernel.
-        # C order, as after set_state(): BLAS may round differently for another layout.
-        self.alpha = np.ascontiguousarray(
-            solve_triangular(self.L[:n, :n], self.z[:n], lower=True, trans="T", check_finite=False)
-        )
+        # Weights of the posterior mean, with sigma_f^2 kept inside the kernel: the back
+        # substitution of L^T alpha = z, column by column from the last point. Each
+        # w[k] receives its products in the order i = n-1, ..., k+1: a later point whose
+        # row of L is 0 on the earlier columns (kernel 0 against every earlier point)
+        # subtracts an exact 0, and the earlier points' products follow in the order
+        # they had before it came, so their weights keep their values bit for bit.
+        L = self.L
+        w = self.z[:n].copy()
+        alpha = np.empty((n, self.q))
+        for i in range(n - 1, -1, -1):
+            a = w[i] / L[i, i]
+            alpha[i] = a
+            if i:
+                w[:i] -= L[i, :i, None] * a
+        alpha += 0.0  # a weight of -0.0 reads +0.0, whichever zero the last step subtracted
+        self.alpha = alpha
         self.alpha_s = self.alpha * self.sf2  # for queries with the unscaled kernel
 
     def refactorise(self) -> None:
@@ -284,7 +314,7 @@ class IncrementalGP:
         """Posterior mean at one input x, shape (d,) -> (q,); exactly 0 beyond the support."""
         if self.n == 0:
             return np.zeros(self.q)
-        return self.wendland(self.sqdist_point(x)) @ self.alpha_s
+        return weighted_sum(self.wendland(self.sqdist_point(x)), self.alpha_s)
 
     def mean_batch(self, X: np.ndarray) -> np.ndarray:
         """Posterior mean at inputs X, shape (N, d) -> (N, q), in chunks of 512 rows."""
@@ -295,8 +325,65 @@ class IncrementalGP:
             Xt = self.Xt[:, :n]
             for s in range(0, N, _QUERY_CHUNK):
                 r2 = sqdist(X[s : s + _QUERY_CHUNK], Xt)
-                out[s : s + _QUERY_CHUNK] = self.wendland(r2) @ self.alpha_s
+                out[s : s + _QUERY_CHUNK] = weighted_sum(self.wendland(r2), self.alpha_s)
         return out
+
+
+def weighted_sum(k: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """``k @ alpha`` summed point after point in index order, for one query or many.
+
+    Args:
+        k: kernel values, shape (n,) for one query or (N, n) for N queries.
+        alpha: weights, shape (n, q).
+
+    Returns:
+        Shape (q,) or (N, q): each output is the running sum
+        ``((0 + k_0 a_0) + k_1 a_1) + ...`` of one IEEE product per point, so row r of
+        a batch equals ``weighted_sum(k[r], alpha)`` bit for bit, and points with
+        k == 0 change nothing, wherever they are and however many there are (the one
+        query skips them beyond 192 points; adding 0.0 at the end turns a sum of -0.0
+        into the +0.0 of the running sum from 0). For finite weights: a batch row
+        multiplies every weight, so an infinite one would give NaN where the one query
+        skipped it (a model's weights are finite: its data are checked).
+    """
+    if k.shape[-1] == 0:
+        return np.zeros(k.shape[:-1] + alpha.shape[1:])
+    if k.ndim == 1:
+        n = k.shape[0]
+        if n <= _DENSE_SUM:  # every product: fewer numpy calls than picking the non-zero
+            s = alpha.T * k
+            np.add.accumulate(s, axis=1, out=s)
+            out = s[:, -1]
+        else:
+            nz = np.flatnonzero(k)
+            if nz.size == 0:
+                return np.zeros(alpha.shape[1])
+            s = alpha[nz]
+            s *= k[nz, None]
+            np.add.accumulate(s, axis=0, out=s)
+            out = s[-1]
+    elif np.count_nonzero(k) > _SPARSE_BATCH * k.size:  # every product, per output
+        out = np.empty((k.shape[0], alpha.shape[1]))
+        for j in range(alpha.shape[1]):
+            s = k * alpha[:, j]
+            np.add.accumulate(s, axis=1, out=s)
+            out[:, j] = s[:, -1]
+    else:
+        # each row's non-zero products, in index order, left-aligned in (N, m, q) with
+        # zeros after them (a running sum ends where it would without them)
+        rows, cols = np.nonzero(k)
+        N = k.shape[0]
+        if rows.size == 0:
+            return np.zeros((N, alpha.shape[1]))
+        counts = np.bincount(rows, minlength=N)
+        first = np.cumsum(counts) - counts
+        pos = np.arange(rows.size) - first[rows]
+        s = np.zeros((N, int(counts.max()), alpha.shape[1]))
+        s[rows, pos] = alpha[cols] * k[rows, cols][:, None]
+        np.add.accumulate(s, axis=1, out=s)
+        out = s[:, -1]
+    out += 0.0
+    return out
 
 
 def sqdist(A: np.ndarray, Bt: np.ndarray) -> np.ndarray:
