@@ -54,7 +54,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from lmds import _gpmds_io, rotations
-from lmds._gp import IncrementalGP, weighted_sum
+from lmds._gp import IncrementalGP
 from lmds._gpmds_io import FORMAT_VERSION
 from lmds._model import OnOriginalWithGP
 from lmds._modulation import MIN_SPEED, ModulationShape, rodrigues_apply
@@ -256,7 +256,7 @@ class GPMDS(OnOriginalWithGP):
         b = shape.blend(x)
         if b == 0.0:
             return None
-        raw = weighted_sum(gp.wendland(gp.sqdist_point(x)), gp.alpha_s)
+        raw = gp.mean(x)
         kappa = b * shape.floor_map(float(raw[self._p]))
         return raw[: self._p] * b, kappa
 
@@ -286,7 +286,7 @@ class GPMDS(OnOriginalWithGP):
         # IEEE products as on the arrays)
         if gp.n == 0 or (b := self._shape.blend(x)) == 0.0:
             return self._cap(f)
-        raw = weighted_sum(gp.wendland(gp.sqdist_point(x)), gp.alpha_s).tolist()
+        raw = gp.mean(x).tolist()
         s = 1.0 + b * self._shape.floor_map(raw[p])
         if p == 1:
             t = raw[0] * b
